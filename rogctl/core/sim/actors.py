@@ -1,0 +1,226 @@
+"""Background actors: IDM/MOBIL vehicles with scenario behaviours, static objects, crossing objects.
+
+All actors carry an integer ``actor_id`` (stable within a scene) and an :class:`ActorKind`. The world
+snapshots them into :class:`ActorArrays`, the one object-level view that the experts, the featurizer
+and the metrics read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.objects import Obstacle
+
+from rogctl.core.geometry import Box, make_boxes
+
+
+class ActorKind(IntEnum):
+    """What an actor is; decides the collision infraction type (DESIGN §3)."""
+
+    VEHICLE = 0
+    STATIC = 1
+    PEDESTRIAN = 2  # crossing objects: highway-env has no pedestrians
+
+
+COLLISION_TYPE = {
+    ActorKind.VEHICLE: "collision_vehicle",
+    ActorKind.STATIC: "collision_static",
+    ActorKind.PEDESTRIAN: "collision_pedestrian",
+}
+
+
+@dataclass
+class Behaviour:
+    """Scripted deviations from plain IDM/MOBIL that scenarios use.
+
+    ``brake_at_s``/``brake_decel``: hard brake to a stop at that sim time, held ``brake_hold_s``.
+    ``cut_in_lane``: the lane to force a lane change into once the ego is ``cut_in_gap_m`` behind.
+    ``aggressive``: shorter time headway and gap (the OOD "aggressive drivers").
+    """
+
+    brake_at_s: float | None = None
+    brake_decel: float = 7.0  # [m/s²]
+    brake_hold_s: float = 4.0  # [s]
+    cut_in_lane: tuple | None = None
+    cut_in_gap_m: tuple[float, float] = (4.0, 12.0)  # ego rear → npc rear gap window [m]
+    aggressive: bool = False
+    # Runtime bookkeeping
+    stopped_since_s: float | None = field(default=None, repr=False)
+    cut_in_done: bool = field(default=False, repr=False)
+
+
+class NpcVehicle(IDMVehicle):
+    """highway-env's IDM/MOBIL vehicle with a cached lane lookup, a speed floor at zero (highway-env lets
+    IDM vehicles reverse, which no forecast should have to model) and scenario :class:`Behaviour`."""
+
+    kind = ActorKind.VEHICLE
+
+    def __init__(self, road, position, heading=0.0, speed=0.0, actor_id: int = -1, behaviour: Behaviour | None = None, length: float = 5.0, width: float = 2.0, **kwargs):
+        self.LENGTH, self.WIDTH = length, width
+        super().__init__(road, position, heading, speed, **kwargs)
+        self.actor_id = actor_id
+        self.behaviour = behaviour or Behaviour()
+        self.sim_time_s = 0.0
+        if self.behaviour.aggressive:
+            self.TIME_WANTED = 0.6
+            self.DISTANCE_WANTED = 2.0 + self.LENGTH
+            self.POLITENESS = 0.0
+            self.LANE_CHANGE_MIN_ACC_GAIN = 0.05
+
+    def act(self, action=None):
+        super().act()
+        b = self.behaviour
+        if b.brake_at_s is not None and self.sim_time_s >= b.brake_at_s:
+            if b.stopped_since_s is None and self.speed <= 0.05:
+                b.stopped_since_s = self.sim_time_s
+            if b.stopped_since_s is None or self.sim_time_s - b.stopped_since_s < b.brake_hold_s:
+                self.action["acceleration"] = -b.brake_decel if self.speed > 0 else 0.0
+
+    def force_lane_change(self, lane_index) -> None:
+        """Start a lane change now, whatever MOBIL says (cut-ins)."""
+        self.target_lane_index = lane_index
+        self.KP_LATERAL = 1 / 0.35  # a sharp cut-in: faster lateral response than highway-env's 0.6 s
+
+    def step(self, dt: float) -> None:
+        self.sim_time_s += dt
+        super().step(dt)
+        if self.speed < 0.0:
+            self.speed = 0.0
+
+    def on_state_update(self) -> None:
+        road = self.road
+        if road is None:
+            return
+        locator = getattr(road, "locator", None)
+        if locator is None:
+            return super().on_state_update()
+        self.lane_index = locator.locate(self.position, self.heading, getattr(self, "lane_index", None))
+        self.lane = road.network.get_lane(self.lane_index)
+
+
+class StaticObject(Obstacle):
+    """A parked vehicle, a construction box or a wall: never moves."""
+
+    kind = ActorKind.STATIC
+
+    def __init__(self, road, position, heading=0.0, length=4.5, width=2.0, actor_id: int = -1, label: str = "obstacle"):
+        self.LENGTH, self.WIDTH = length, width
+        super().__init__(road, position, heading, 0.0)
+        self.actor_id = actor_id
+        self.label = label
+
+
+class CrossingObject(Obstacle):
+    """A small slow pedestrian-like object that walks across the road at constant speed once triggered.
+
+    It starts when the ego comes within ``trigger_m`` of it and stops after ``cross_m`` metres.
+    It sits in ``road.objects`` so IDM vehicles stop for it like for any obstacle on their lane.
+    """
+
+    kind = ActorKind.PEDESTRIAN
+
+    def __init__(self, road, position, heading, walk_speed=1.5, trigger_m=30.0, cross_m=14.0, size=(0.8, 0.8), actor_id: int = -1):
+        self.LENGTH, self.WIDTH = size
+        super().__init__(road, position, heading, 0.0)
+        self.actor_id = actor_id
+        self.walk_speed = walk_speed
+        self.trigger_m = trigger_m
+        self.cross_m = cross_m
+        self.walked_m = 0.0
+        self.started = False
+
+    def advance(self, dt: float, ego_position: np.ndarray) -> None:
+        if not self.started and np.linalg.norm(ego_position - self.position) <= self.trigger_m:
+            self.started = True
+        moving = self.started and self.walked_m < self.cross_m
+        self.speed = self.walk_speed if moving else 0.0
+        if moving:
+            self.position = self.position + self.speed * dt * np.array([np.cos(self.heading), np.sin(self.heading)])
+            self.walked_m += self.speed * dt
+
+
+class StopLineBarrier(Obstacle):
+    """An invisible stopped obstacle at a red stop line that IDM vehicles queue behind (highway-env has no
+    traffic lights). Not an actor: the ego never collides with it and nobody observes it."""
+
+    def __init__(self, road, position, heading):
+        self.LENGTH, self.WIDTH = 0.5, 2.0
+        super().__init__(road, position, heading, 0.0)
+        self.collidable = False
+        self.solid = False
+
+
+@dataclass(frozen=True)
+class ActorArrays:
+    """Object-level snapshot of the actors (ego excluded), all arrays ``(N, ...)``.
+
+    ids: ``(N,)`` int64 · kind: ``(N,)`` int8 :class:`ActorKind` · boxes: ``(N, 5)`` x, y, length,
+    width, yaw [m, rad] · speed: ``(N,)`` [m/s] · accel: ``(N,)`` last commanded acceleration [m/s²] ·
+    steering: ``(N,)`` last front-wheel angle [rad] · lane_changing: ``(N,)`` bool.
+    """
+
+    ids: np.ndarray
+    kind: np.ndarray
+    boxes: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    steering: np.ndarray
+    lane_changing: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.boxes[:, :2]
+
+    @property
+    def yaw(self) -> np.ndarray:
+        return self.boxes[:, Box.YAW]
+
+    @property
+    def state(self) -> np.ndarray:
+        """``(N, 4)`` x, y, yaw, speed — the :class:`~rogctl.core.kinematics.State` layout."""
+        return np.column_stack([self.boxes[:, 0], self.boxes[:, 1], self.boxes[:, Box.YAW], self.speed])
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.speed[:, None] * np.column_stack([np.cos(self.yaw), np.sin(self.yaw)])
+
+    def select(self, mask: np.ndarray) -> "ActorArrays":
+        return ActorArrays(*(getattr(self, f)[mask] for f in self.__dataclass_fields__))
+
+    @classmethod
+    def empty(cls) -> "ActorArrays":
+        return cls(np.zeros(0, np.int64), np.zeros(0, np.int8), np.zeros((0, 5)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool))
+
+    @classmethod
+    def gather(cls, actors: list) -> "ActorArrays":
+        """Collect highway-env actors into arrays (one pass; the only per-actor loop of a frame)."""
+        if not actors:
+            return cls.empty()
+        rows = np.array(
+            [
+                (
+                    a.position[0], a.position[1], a.LENGTH, a.WIDTH, a.heading, a.speed,
+                    a.action["acceleration"] if hasattr(a, "action") else 0.0,
+                    a.action["steering"] if hasattr(a, "action") else 0.0,
+                    float(getattr(a, "lane_index", None) != getattr(a, "target_lane_index", getattr(a, "lane_index", None))),
+                    a.actor_id, int(a.kind),
+                )
+                for a in actors
+            ],
+            dtype=np.float64,
+        )
+        return cls(
+            ids=rows[:, 9].astype(np.int64),
+            kind=rows[:, 10].astype(np.int8),
+            boxes=make_boxes(rows[:, :2], rows[:, 4], rows[:, 2], rows[:, 3]),
+            speed=rows[:, 5],
+            accel=rows[:, 6],
+            steering=rows[:, 7],
+            lane_changing=rows[:, 8] > 0.5,
+        )

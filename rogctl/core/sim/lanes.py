@@ -1,0 +1,80 @@
+"""Vectorized lane-coordinate conversions and a cached lane lookup for highway-env lanes.
+
+highway-env converts one position at a time (``lane.local_coordinates``) and finds a vehicle's lane by
+scanning every lane of the network. These helpers convert ``(N, 2)`` positions at once and look up a
+vehicle's lane starting from the lane it was on, which is what makes the world fast (DESIGN §3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from highway_env import utils
+from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
+from highway_env.road.road import LaneIndex, RoadNetwork
+
+
+def lane_coordinates(lane: AbstractLane, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Longitudinal and lateral lane coordinates ``(N,)``, ``(N,)`` [m] of world positions ``(N, 2)``.
+
+    Matches ``lane.local_coordinates`` exactly for straight, sine and circular lanes; other lane types
+    fall back to the scalar method.
+    """
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    if isinstance(lane, StraightLane):  # SineLane is a StraightLane subclass
+        delta = positions - lane.start
+        s = delta @ lane.direction
+        lat = delta @ lane.direction_lateral
+        if isinstance(lane, SineLane):
+            lat = lat - lane.amplitude * np.sin(lane.pulsation * s + lane.phase)
+        return s, lat
+    if isinstance(lane, CircularLane):
+        delta = positions - lane.center
+        phi = np.arctan2(delta[:, 1], delta[:, 0])
+        phi = lane.start_phase + utils.wrap_to_pi(phi - lane.start_phase)
+        r = np.hypot(delta[:, 0], delta[:, 1])
+        return lane.direction * (phi - lane.start_phase) * lane.radius, lane.direction * (lane.radius - r)
+    coords = np.array([lane.local_coordinates(p) for p in positions]).reshape(-1, 2)
+    return coords[:, 0], coords[:, 1]
+
+
+def on_lane_mask(lane: AbstractLane, s: np.ndarray, lat: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """``lane.on_lane`` for arrays of lane coordinates (assumes constant width, true of our lanes)."""
+    return (np.abs(lat) <= lane.width_at(0.0) / 2 + margin) & (
+        (s >= -lane.VEHICLE_LENGTH) & (s < lane.length + lane.VEHICLE_LENGTH)
+    )
+
+
+class LaneLocator:
+    """Closest-lane lookup that tries the current lane, its neighbours and successors before a full scan.
+
+    A vehicle inside its current lane (0 ≤ s < length, |lat| ≤ w/2) keeps it: on parallel lanes of
+    equal width that is exactly the closest lane, and inside junctions it avoids flickering onto a
+    crossing lane that happens to be nearer.
+    """
+
+    def __init__(self, network: RoadNetwork):
+        self.network = network
+        self._nearby: dict[LaneIndex, list[LaneIndex]] = {}
+
+    def _candidates(self, index: LaneIndex) -> list[LaneIndex]:
+        if index not in self._nearby:
+            _from, _to, _ = index
+            near = list(self.network.side_lanes(index))
+            for nxt, lanes in self.network.graph.get(_to, {}).items():
+                near += [(_to, nxt, i) for i in range(len(lanes))]
+            self._nearby[index] = near
+        return self._nearby[index]
+
+    @staticmethod
+    def _inside(lane: AbstractLane, position: np.ndarray) -> bool:
+        s, lat = lane.local_coordinates(position)
+        return 0.0 <= s < lane.length and abs(lat) <= lane.width_at(s) / 2
+
+    def locate(self, position: np.ndarray, heading: float, current: LaneIndex | None) -> LaneIndex:
+        if current is not None:
+            if self._inside(self.network.get_lane(current), position):
+                return current
+            for index in self._candidates(current):
+                if self._inside(self.network.get_lane(index), position):
+                    return index
+        return self.network.get_closest_lane_index(position, heading)

@@ -1,0 +1,118 @@
+"""A highway-env ``Road`` whose neighbour search and collision checks are vectorized.
+
+highway-env's ``Road.neighbour_vehicles`` converts every vehicle's position into the queried lane one at
+a time (O(N) Python calls per query, O(N²) per frame) and ``Road.step`` tests all vehicle pairs for
+collisions. Here each lane's coordinates of all road users are computed once per frame with numpy
+and reused by every query of that frame; collisions between background vehicles are only resolved for
+pairs that pass a vectorized radius pre-filter. The ego's contacts are the world's business
+(``World._ego_contacts``), not highway-env's, so the ego never gets "crashed" and stays drivable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from highway_env.road.road import Road
+from highway_env.vehicle.objects import Landmark
+
+from rogctl.core.sim.lanes import LaneLocator, lane_coordinates, on_lane_mask
+
+
+class FastRoad(Road):
+    def __init__(self, network, np_random, npc_collisions: bool = True, connected_lanes: bool = False):
+        super().__init__(network=network, np_random=np_random, neighbour_vehicles_connected_lanes=connected_lanes)
+        self.locator = LaneLocator(network)
+        self.npc_collisions = npc_collisions
+        self.ego = None
+        self._users: list | None = None
+        self._positions: np.ndarray | None = None
+        self._lane_cache: dict = {}
+        self._link_cache: dict = {}
+
+    # --- per-frame cache --------------------------------------------------------------------------
+    def invalidate(self) -> None:
+        """Positions changed: forget this frame's lane coordinates."""
+        self._users = None
+        self._lane_cache.clear()
+
+    def _road_users(self):
+        if self._users is None:
+            self._users = [v for v in self.vehicles + self.objects if not isinstance(v, Landmark)]
+            self._positions = np.array([v.position for v in self._users]).reshape(-1, 2)
+        return self._users, self._positions
+
+    def _on_lane(self, lane_index):
+        """(s (N,), on-lane mask (N,)) of every road user on ``lane_index``, cached for the frame."""
+        cached = self._lane_cache.get(lane_index)
+        if cached is None:
+            lane = self.network.get_lane(lane_index)
+            _, positions = self._road_users()
+            s, lat = lane_coordinates(lane, positions)
+            cached = (s, on_lane_mask(lane, s, lat, margin=1.0))
+            self._lane_cache[lane_index] = cached
+        return cached
+
+    def _linked_lanes(self, lane_index):
+        """[(lane_index, s offset)] searched for neighbours: the lane, then optionally its successors and
+        predecessors (highway-env's ``neighbour_vehicles_connected_lanes``)."""
+        if lane_index in self._link_cache:
+            return self._link_cache[lane_index]
+        links = [(lane_index, 0.0)]
+        if self.neighbour_vehicles_connected_lanes:
+            lane = self.network.get_lane(lane_index)
+            _from, _to, _id = lane_index
+            for nxt, lanes in self.network.graph.get(_to, {}).items():
+                if lanes:
+                    i = _id if _id < len(lanes) else 0
+                    links.append(((_to, nxt, i), lane.length))
+            for prv_from, to_dict in self.network.graph.items():
+                lanes = to_dict.get(_from)
+                if lanes:
+                    i = _id if _id < len(lanes) else 0
+                    links.append(((prv_from, _from, i), -lanes[i].length))
+        self._link_cache[lane_index] = links
+        return links
+
+    # --- highway-env overrides --------------------------------------------------------------------
+    def neighbour_vehicles(self, vehicle, lane_index=None):
+        """Same contract as ``Road.neighbour_vehicles``: (preceding, following) road user on the lane."""
+        lane_index = lane_index or vehicle.lane_index
+        if not lane_index:
+            return None, None
+        users, _ = self._road_users()
+        if not users:
+            return None, None
+        s_self = self.network.get_lane(lane_index).local_coordinates(vehicle.position)[0]
+        s_best = np.full(len(users), np.nan)
+        for index, offset in self._linked_lanes(lane_index):
+            s, on = self._on_lane(index)
+            take = on & np.isnan(s_best)  # first matching lane wins, as in highway-env
+            s_best[take] = s[take] + offset
+        for i, u in enumerate(users):
+            if u is vehicle:
+                s_best[i] = np.nan
+                break
+        ahead = np.where(s_best >= s_self, s_best, np.inf)
+        behind = np.where(s_best < s_self, s_best, -np.inf)
+        i_front, i_rear = int(np.argmin(ahead)), int(np.argmax(behind))
+        front = users[i_front] if np.isfinite(ahead[i_front]) else None
+        rear = users[i_rear] if np.isfinite(behind[i_rear]) else None
+        return front, rear
+
+    def step(self, dt: float) -> None:
+        for vehicle in self.vehicles:
+            vehicle.step(dt)
+        self.invalidate()
+        if not self.npc_collisions:
+            return
+        npcs = [v for v in self.vehicles if v is not self.ego]
+        others = npcs + [o for o in self.objects if o.collidable]
+        if len(npcs) < 1 or len(others) < 2:
+            return
+        pos = np.array([o.position for o in others])
+        rad = np.array([o.diagonal for o in others]) / 2 + np.array([abs(getattr(o, "speed", 0.0)) for o in others]) * dt
+        d2 = ((pos[:, None] - pos[None]) ** 2).sum(-1)
+        close = d2 <= (rad[:, None] + rad[None]) ** 2
+        n = len(npcs)
+        ii, jj = np.nonzero(np.triu(close[:n], k=1))
+        for i, j in zip(ii, jj):
+            npcs[i].handle_collisions(others[j], dt)

@@ -1,0 +1,134 @@
+"""Routes: a centerline through the road network with scripted lane changes (DESIGN §3).
+
+A route is built from legs — (lane, s_from, s_to) pieces of lane centerlines. Two consecutive legs on
+the same road but different lanes are a lane change: the gap between them is bridged with the cosine
+ease of the paper, E(u) = (1 − cos πu)/2, between the two lanes' centrelines. The result is resampled
+at 0.1 m (the controllers' resolution) with per-point speed limit, junction mask, lane width and road.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rogctl.core.geometry import arc_length, path_headings, project_on_path
+
+ROUTE_SPACING_M = 0.1
+
+
+@dataclass(frozen=True)
+class RouteLeg:
+    lane_index: tuple
+    s_from: float
+    s_to: float
+
+
+def cosine_ease(u: np.ndarray) -> np.ndarray:
+    """E(u) = (1 − cos πu) / 2 on [0, 1] (paper App. D.3)."""
+    return 0.5 * (1.0 - np.cos(np.pi * np.clip(u, 0.0, 1.0)))
+
+
+@dataclass
+class Route:
+    """Centerline ``points (M, 2)`` at 0.1 m with arc length ``s (M,)`` [m], ``heading (M,)`` [rad],
+    ``speed_limit (M,)`` [m/s], ``junction (M,)`` bool, ``lane_change (M,)`` bool, ``lane_width (M,)``
+    [m] and ``road (M,)`` int, an index into ``roads`` (the (from, to) road of the point)."""
+
+    points: np.ndarray
+    s: np.ndarray
+    heading: np.ndarray
+    speed_limit: np.ndarray
+    junction: np.ndarray
+    lane_change: np.ndarray
+    lane_width: np.ndarray
+    road: np.ndarray
+    roads: list
+    legs: list = field(default_factory=list)
+
+    @property
+    def length_m(self) -> float:
+        return float(self.s[-1])
+
+    def index_at(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(np.round(np.asarray(s) / ROUTE_SPACING_M).astype(np.int64), 0, len(self.s) - 1)
+
+    def window(self, s_from: float, s_to: float) -> np.ndarray:
+        """Centerline points between two arc lengths, ``(K, 2)`` (at least 2 points)."""
+        i0, i1 = self.index_at(s_from), self.index_at(s_to)
+        i1 = max(i1, i0 + 1)
+        return self.points[i0 : i1 + 1]
+
+    def project(self, xy: np.ndarray, s_hint: float, back_m: float = 10.0, ahead_m: float = 40.0):
+        """Project a point on the route near ``s_hint``: returns (s [m], signed lateral offset [m]).
+        Searching a window around the last known progress keeps this O(window), not O(route)."""
+        i0 = int(self.index_at(s_hint - back_m))
+        i1 = int(self.index_at(s_hint + ahead_m)) + 1
+        seg = self.points[i0 : max(i1, i0 + 2)]
+        s, d, _ = project_on_path(seg[None], np.asarray(xy, np.float64)[None, :2])
+        return float(s[0] + self.s[i0]), float(d[0])
+
+
+def build_route(network, legs: list[RouteLeg], junction_lanes: set = frozenset(), default_speed_limit: float = 20.0) -> Route:
+    """Sample ``legs`` through ``network`` into a :class:`Route` (see module docstring)."""
+    pieces, limits, junc, change, width, road_ids = [], [], [], [], [], []
+    roads: list = []
+
+    def road_id(lane_index):
+        key = lane_index[:2]
+        if key not in roads:
+            roads.append(key)
+        return roads.index(key)
+
+    def sample_leg(leg: RouteLeg):
+        lane = network.get_lane(leg.lane_index)
+        n = max(2, int(np.ceil(abs(leg.s_to - leg.s_from) / 0.05)) + 1)
+        s = np.linspace(leg.s_from, leg.s_to, n)
+        return np.array([lane.position(si, 0.0) for si in s]), lane
+
+    for k, leg in enumerate(legs):
+        pts, lane = sample_leg(leg)
+        if k > 0 and legs[k - 1].lane_index[:2] == leg.lane_index[:2] and legs[k - 1].lane_index != leg.lane_index:
+            prev = legs[k - 1]
+            lane_a = network.get_lane(prev.lane_index)
+            gap = np.linspace(prev.s_to, leg.s_from, max(2, int((leg.s_from - prev.s_to) / 0.05)))
+            e = cosine_ease((gap - prev.s_to) / max(leg.s_from - prev.s_to, 1e-6))
+            pa = np.array([lane_a.position(si, 0.0) for si in gap])
+            pb = np.array([lane.position(si, 0.0) for si in gap])
+            blend = (1 - e)[:, None] * pa + e[:, None] * pb
+            pieces.append(blend)
+            limits.append(np.full(len(blend), lane.speed_limit or default_speed_limit))
+            junc.append(np.zeros(len(blend), bool))
+            change.append(np.ones(len(blend), bool))
+            width.append(np.full(len(blend), lane.width_at(0.0)))
+            road_ids.append(np.full(len(blend), road_id(leg.lane_index)))
+        pieces.append(pts)
+        limits.append(np.full(len(pts), lane.speed_limit or default_speed_limit))
+        junc.append(np.full(len(pts), leg.lane_index in junction_lanes or leg.lane_index[:2] in junction_lanes))
+        change.append(np.zeros(len(pts), bool))
+        width.append(np.full(len(pts), lane.width_at(0.0)))
+        road_ids.append(np.full(len(pts), road_id(leg.lane_index)))
+
+    dense = np.concatenate(pieces)
+    attrs = [np.concatenate(a) for a in (limits, junc, change, width, road_ids)]
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(dense, axis=0), axis=-1) > 1e-6])
+    dense = dense[keep]
+    attrs = [a[keep] for a in attrs]
+    cum = arc_length(dense)
+    s = np.arange(0.0, cum[-1], ROUTE_SPACING_M)
+    # Resample positions and carry each attribute from the nearest dense sample.
+    points = np.column_stack([np.interp(s, cum, dense[:, 0]), np.interp(s, cum, dense[:, 1])])
+    nearest = np.clip(np.searchsorted(cum, s), 0, len(cum) - 1)
+    limit, junction, lane_change, lane_width, road = (a[nearest] for a in attrs)
+    return Route(
+        points=points,
+        s=s,
+        heading=path_headings(points),
+        speed_limit=limit.astype(np.float64),
+        junction=junction.astype(bool),
+        lane_change=lane_change.astype(bool),
+        lane_width=lane_width.astype(np.float64),
+        road=road.astype(np.int64),
+        roads=roads,
+        legs=list(legs),
+    )
