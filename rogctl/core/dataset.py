@@ -509,3 +509,61 @@ class ShardStore:
         """Delete the shard directory (after the final files are assembled)."""
         if self.parts_dir.exists():
             shutil.rmtree(self.parts_dir)
+
+
+# ------------------------------------------------------------------------------------------------------
+# training data and training logs (core/policy, core/train.py; DESIGN §8, §9)
+# ------------------------------------------------------------------------------------------------------
+SAMPLES = register_schema(
+    Schema(
+        name="samples",
+        version=1,
+        fields=pa.schema(
+            [
+                ("run_id", pa.string()),
+                ("route_id", pa.string()),
+                ("scenario", pa.string()),
+                ("variant", pa.string()),
+                ("seed", pa.int64()),
+                ("frame", pa.int32()),
+                ("phase", pa.string()),  # pretrain | pre | post
+                ("trigger", pa.string()),  # '' for pretrain; infraction | solvability | restart
+                ("event_type", pa.string()),  # collision_vehicle, replan_success, ..., restart; '' if none
+                ("event_id", pa.int64()),  # -1 if none
+                ("frames_to_event", pa.int32()),
+                ("controller", pa.string()),  # expert | student
+                ("obs", pa.list_(pa.float32())),  # policy.featurizer vector, obs_dim floats
+                ("geo", pa.list_(pa.float32())),  # expert label: 10 × (x, y), ego frame [m], row-major
+                ("temp", pa.list_(pa.float32())),  # expert label: 10 × (x, y), ego frame [m], row-major
+                ("expert_target_speed", pa.float32()),  # m/s
+                ("expert_steer", pa.float32()),  # [-1, 1]
+                ("student_target_speed", pa.float32()),  # m/s; NaN when no student
+                ("student_steer", pa.float32()),  # [-1, 1]; NaN when no student
+                ("ego_speed", pa.float32()),  # m/s
+                ("rttc", pa.float32()),  # s; inf when no predicted overlap
+                ("ttc", pa.float32()),  # nuPlan TTC, s; inf when none
+                ("actor_id", pa.int64()),  # responsible actor, -1 if none
+                ("actor_visible", pa.bool_()),  # is that actor in the student's FoV
+                ("source", pa.string()),  # pretrain | post
+            ]
+        ),
+    )
+)
+
+TRAIN_LOG = register_schema(
+    Schema(
+        name="train_log",
+        version=1,
+        fields=pa.schema(
+            [
+                ("step", pa.int64()),
+                ("epoch", pa.int32()),
+                ("loss", pa.float64()),  # λ_geo · loss_geo + λ_temp · loss_temp
+                ("loss_geo", pa.float64()),  # L1, mean over points and coordinates [m]
+                ("loss_temp", pa.float64()),  # L1 [m]
+                ("val_loss", pa.float64()),  # NaN except at the last step of an epoch
+                ("lr", pa.float64()),
+            ]
+        ),
+    )
+)

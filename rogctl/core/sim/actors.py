@@ -39,6 +39,8 @@ class Behaviour:
     ``brake_at_s``/``brake_decel``: hard brake to a stop at that sim time, held ``brake_hold_s``.
     ``cut_in_lane``: the lane to force a lane change into once the ego is ``cut_in_gap_m`` behind.
     ``aggressive``: shorter time headway and gap (the OOD "aggressive drivers").
+    ``brake_trigger_m``: instead of a fixed time, brake when the ego comes within this distance
+    (chained events on long routes).
     """
 
     brake_at_s: float | None = None
@@ -47,6 +49,7 @@ class Behaviour:
     cut_in_lane: tuple | None = None
     cut_in_gap_m: tuple[float, float] = (4.0, 12.0)  # ego rear → npc rear gap window [m]
     aggressive: bool = False
+    brake_trigger_m: float | None = None  # start the hard brake once the ego is this close behind [m]
     # Runtime bookkeeping
     stopped_since_s: float | None = field(default=None, repr=False)
     cut_in_done: bool = field(default=False, repr=False)

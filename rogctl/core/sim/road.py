@@ -26,6 +26,7 @@ class FastRoad(Road):
         self._users: list | None = None
         self._positions: np.ndarray | None = None
         self._lane_cache: dict = {}
+        self._index: dict = {}
         self._link_cache: dict = {}
 
     # --- per-frame cache --------------------------------------------------------------------------
@@ -38,6 +39,7 @@ class FastRoad(Road):
         if self._users is None:
             self._users = [v for v in self.vehicles + self.objects if not isinstance(v, Landmark)]
             self._positions = np.array([v.position for v in self._users]).reshape(-1, 2)
+            self._index = {id(v): i for i, v in enumerate(self._users)}
         return self._users, self._positions
 
     def _on_lane(self, lane_index):
@@ -87,10 +89,9 @@ class FastRoad(Road):
             s, on = self._on_lane(index)
             take = on & np.isnan(s_best)  # first matching lane wins, as in highway-env
             s_best[take] = s[take] + offset
-        for i, u in enumerate(users):
-            if u is vehicle:
-                s_best[i] = np.nan
-                break
+        own = self._index.get(id(vehicle))
+        if own is not None:
+            s_best[own] = np.nan
         ahead = np.where(s_best >= s_self, s_best, np.inf)
         behind = np.where(s_best < s_self, s_best, -np.inf)
         i_front, i_rear = int(np.argmin(ahead)), int(np.argmax(behind))

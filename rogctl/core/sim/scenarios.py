@@ -285,6 +285,49 @@ def roundabout(seed: int, variant: Variant, meta: SceneMeta) -> World:
     return b.build(legs, 8.0, meta)
 
 
+LONG_EVENTS = ("hard_brake", "cut_in", "obstacle_in_lane", "crossing_object", "signal", "slow_traffic")
+
+
+def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, spacing_m: float = 420.0) -> World:
+    """A long route (Longest6's role, DESIGN §3): one 3-lane road chaining ``events`` situations of
+    different types, drawn from :data:`LONG_EVENTS` without immediate repeats, every ``spacing_m``."""
+    length = 200.0 + events * spacing_m + 300.0
+    net, junction = networks.straight_road(3, length, variant.lane_width, 20.0)
+    b = SceneBuilder(net, junction, seed, variant)
+    start, ego_lane = 60.0, 1
+    legs = []
+    s_leg = start
+    kinds: list[str] = []
+    for k in range(events):
+        options = [e for e in LONG_EVENTS if not kinds or e != kinds[-1]]
+        kinds.append(options[int(b.rng.integers(len(options)))])
+    for k, kind in enumerate(kinds):
+        at = start + 200.0 + k * spacing_m
+        if kind == "hard_brake":
+            b.vehicle(("a", "b", ego_lane), at, 14.0, target_speed=14.0, lane_change=False, behaviour=Behaviour(brake_trigger_m=float(b.rng.uniform(18.0, 26.0)), brake_decel=float(b.rng.uniform(6.0, 8.0)), brake_hold_s=3.0))
+        elif kind == "cut_in":
+            side = 0 if b.rng.random() < 0.5 else 2
+            lo = float(b.rng.uniform(2.0, 6.0))
+            b.vehicle(("a", "b", side), at, 13.0, target_speed=13.0, lane_change=False, behaviour=Behaviour(cut_in_lane=("a", "b", ego_lane), cut_in_gap_m=(lo, lo + 4.0), aggressive=True))
+        elif kind == "obstacle_in_lane":
+            b.static(("a", "b", ego_lane), at, 0.0, 4.6, 2.0, label="parked_car")
+            legs += [RouteLeg(("a", "b", ego_lane), s_leg, at - 35.0), RouteLeg(("a", "b", 0), at - 15.0, at + 12.0)]
+            s_leg = at + 32.0
+        elif kind == "crossing_object":
+            y0 = -variant.lane_width / 2 - 1.5
+            b.crossing([at, y0], np.pi / 2, float(b.rng.uniform(*variant.crossing_speed)), trigger_m=float(b.rng.uniform(28.0, 38.0)), cross_m=3 * variant.lane_width + 3.0, size=variant.crossing_size)
+        elif kind == "signal":
+            lights = [TrafficLight(200 + 10 * k + i, ("a", "b", i), at, 0, net.get_lane(("a", "b", i)).position(at, 0.0), 0.0) for i in range(3)]
+            b.signals.append(SignalController(lights, SignalTiming(green_s=10.0, amber_s=2.0, all_red_s=8.0, offset_s=float(b.rng.uniform(0.0, 30.0)))))
+        elif kind == "slow_traffic":
+            for lane in (0, 2):
+                b.traffic(("a", "b", lane), at - 60.0, at + 120.0, spacing=(14.0, 22.0), speed=(6.0, 8.0), target_speed=7.0, lane_change=False)
+            b.vehicle(("a", "b", ego_lane), at + 40.0, 8.0, target_speed=8.0, lane_change=False)
+    legs.append(RouteLeg(("a", "b", ego_lane), s_leg, start + 200.0 + events * spacing_m + 100.0))
+    b.traffic(("a", "b", 2), 0.0, length - 100.0, spacing=(60.0, 120.0), speed=(13.0, 18.0), lane_change=False)
+    return b.build(legs, 12.0, meta)
+
+
 def _clear_spawn(b: SceneBuilder, s: float, lane: int, margin: float = 12.0) -> None:
     """Remove background vehicles spawned on top of (or right in front of) the ego's start."""
     for v in list(b.road.vehicles):
@@ -320,15 +363,22 @@ class UnknownName(ValueError):
     """A user asked for a scenario, variant or benchmark that does not exist (one-line message)."""
 
 
-def build_scenario(scenario: str, seed: int, variant: str = "base", route_id: str = "", config: WorldConfig = WorldConfig()) -> World:
-    """Build one scene. Raises :class:`UnknownName` naming the valid choices."""
-    if scenario not in SCENARIO_TYPES:
-        raise UnknownName(f"unknown scenario '{scenario}'; valid: {', '.join(SCENARIO_TYPES)}")
+COMPOSITE_TYPES: dict[str, ScenarioType] = {
+    "long_route": ScenarioType("long_route", "Long", long_route, "long route chaining several event types (the long benchmark)"),
+}
+
+
+def build_scenario(scenario: str, seed: int, variant: str = "base", route_id: str = "", config: WorldConfig = WorldConfig(), **kwargs) -> World:
+    """Build one scene (one of ``SCENARIO_TYPES`` or ``COMPOSITE_TYPES``; ``kwargs`` go to the builder,
+    e.g. ``events`` for ``long_route``). Raises :class:`UnknownName` naming the valid choices."""
+    types = {**SCENARIO_TYPES, **COMPOSITE_TYPES}
+    if scenario not in types:
+        raise UnknownName(f"unknown scenario '{scenario}'; valid: {', '.join(types)}")
     if variant not in VARIANTS:
         raise UnknownName(f"unknown variant '{variant}'; valid: {', '.join(VARIANTS)}")
-    t = SCENARIO_TYPES[scenario]
+    t = types[scenario]
     meta = SceneMeta(scenario, variant, int(seed), t.ability, route_id or f"{scenario}-{variant}-{seed}")
-    world = t.build(int(seed), VARIANTS[variant], meta)
+    world = t.build(int(seed), VARIANTS[variant], meta, **kwargs)
     if config != WorldConfig():
         world.config = config
     return world

@@ -224,7 +224,14 @@ class World:
     def _apply_behaviours(self) -> None:
         ego_pose = self.ego_state[:3]
         for v in self.road.vehicles:
-            if isinstance(v, NpcVehicle) and v.behaviour.cut_in_lane is not None and not v.behaviour.cut_in_done:
+            if not isinstance(v, NpcVehicle):
+                continue
+            b = v.behaviour
+            if b.brake_trigger_m is not None and b.brake_at_s is None:
+                gap = to_local(v.position[None], ego_pose)[0, 0]
+                if 0.0 < gap <= b.brake_trigger_m:
+                    b.brake_at_s = self.time_s
+            if b.cut_in_lane is not None and not b.cut_in_done:
                 ahead = to_local(v.position[None], ego_pose)[0, 0] - (v.LENGTH + self.ego.LENGTH) / 2
                 lo, hi = v.behaviour.cut_in_gap_m
                 if lo <= ahead <= hi:

@@ -1,0 +1,76 @@
+"""The rogctl command line: one typer app, one command per module in ``rogctl/commands``."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from rogctl import __version__
+from rogctl.commands import render, scenarios
+
+app = typer.Typer(
+    name="rogctl",
+    help="Rollout-guided DAgger post-training for end-to-end driving, on highway-env.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        print(f"rogctl {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def root(version: bool = typer.Option(False, "--version", is_eager=True, callback=_version, help="Print the version and exit.")) -> None:
+    """rogctl: collect, post-train, evaluate and report RoG-DAgger on highway-env."""
+
+
+for module in (scenarios, render):
+    module.register(app)
+
+for name in ("evaluate", "collect", "finetune", "diagnose", "filter", "mix", "report"):
+    try:
+        module = __import__(f"rogctl.commands.{name}", fromlist=["register"])
+    except ModuleNotFoundError as exc:  # a stage not built yet (or its optional deps missing)
+        if exc.name != f"rogctl.commands.{name}":
+            raise
+        continue
+    module.register(app)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: user mistakes print one line and exit 2; everything else propagates."""
+    from rogctl.commands._common import report_user_error, user_error_types
+
+    try:  # typer ≥ 0.25 vendors click; older releases depend on it
+        from typer._click.exceptions import NoArgsIsHelpError, UsageError
+        from typer.exceptions import Abort
+    except ImportError:  # pragma: no cover
+        from click.exceptions import Abort, UsageError
+
+        NoArgsIsHelpError = ()  # type: ignore[assignment]
+
+    try:
+        result = app(args=argv, standalone_mode=False)
+    except NoArgsIsHelpError:
+        app(args=["--help"], standalone_mode=False)
+        return
+    except UsageError as exc:
+        report_user_error(exc.format_message())
+        sys.exit(2)
+    except user_error_types() as exc:
+        report_user_error(exc)
+        sys.exit(2)
+    except (Abort, KeyboardInterrupt):
+        print("rogctl: interrupted; finished routes are kept and a rerun resumes", file=sys.stderr)
+        sys.exit(130)
+    if isinstance(result, int) and result:
+        sys.exit(result)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,53 @@
+"""`rogctl scenarios`: the scenario catalogue, variants and benchmarks; `--benchmark` lists its routes."""
+
+from __future__ import annotations
+
+import typer
+from rich.table import Table
+
+from rogctl.commands._common import ProfileOption, console, load_profile_or_fail
+
+
+def scenarios(
+    benchmark: str = typer.Option(None, "--benchmark", help="List this benchmark's routes: train, id, long or ood."),
+    profile: str = ProfileOption,
+) -> None:
+    """List scenario types and benchmarks, or one benchmark's routes."""
+    from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, build_route_world
+    from rogctl.core.sim.scenarios import COMPOSITE_TYPES, SCENARIO_TYPES, VARIANTS, UnknownName
+
+    prof = load_profile_or_fail(profile)
+    if benchmark is None:
+        table = Table(title="Scenario types")
+        for col in ("type", "ability", "situation"):
+            table.add_column(col)
+        for t in [*SCENARIO_TYPES.values(), *COMPOSITE_TYPES.values()]:
+            table.add_row(t.name, t.ability, t.description)
+        console.print(table)
+        table = Table(title="Variants (OOD generalization)")
+        for col in ("variant", "class"):
+            table.add_column(col)
+        for v in VARIANTS.values():
+            table.add_row(v.name, v.ood_class)
+        console.print(table)
+        table = Table(title=f"Benchmarks (profile {prof['name']})")
+        table.add_column("benchmark")
+        table.add_column("routes", justify="right")
+        for b in BENCHMARKS:
+            table.add_row(b, str(len(benchmark_routes(b, prof))))
+        console.print(table)
+        return
+    if benchmark not in BENCHMARKS:
+        raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
+    routes = benchmark_routes(benchmark, prof)
+    table = Table(title=f"{benchmark} benchmark, profile {prof['name']}: {len(routes)} routes")
+    for col in ("id", "type", "variant", "seed", "length [m]", "ability"):
+        table.add_column(col, justify="right" if col in ("seed", "length [m]") else "left")
+    for spec in routes:
+        world = build_route_world(spec)
+        table.add_row(spec.route_id, spec.scenario, spec.variant, str(spec.seed), f"{world.route.length_m:.0f}", spec.ability)
+    console.print(table)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("scenarios")(scenarios)

@@ -1,0 +1,76 @@
+"""The command line: scenarios and render produce their outputs; user mistakes give one line, exit 2."""
+
+import subprocess
+import sys
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from rogctl.cli import main
+
+
+def run(args, capsys):
+    try:
+        main(args)
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_version(capsys):
+    code, out, _ = run(["--version"], capsys)
+    assert code == 0 and out.startswith("rogctl ")
+
+
+def test_scenarios_lists_types_and_benchmarks(capsys):
+    code, out, _ = run(["scenarios"], capsys)
+    assert code == 0
+    for name in ("highway_dense", "roundabout", "signalized_junction", "train", "ood"):
+        assert name in out
+
+
+def test_scenarios_benchmark_lists_routes(capsys):
+    code, out, _ = run(["scenarios", "--benchmark", "long", "--profile", "quick"], capsys)
+    assert code == 0
+    assert out.count("long_route") >= 2
+    lengths = [int(tok) for tok in out.split() if tok.isdigit() and int(tok) > 1000 and int(tok) < 10000]
+    assert lengths, out
+
+
+def test_render_writes_a_picture(tmp_path, capsys):
+    out_png = tmp_path / "scene.png"
+    code, _, _ = run(["render", "--scenario", "signalized_junction", "--seed", "1", "--out", str(out_png)], capsys)
+    assert code == 0
+    img = mpimg.imread(out_png)
+    assert img.shape[0] > 400 and img.shape[1] > 600
+    assert img[..., :3].std() > 0.05  # not a blank canvas
+    assert not list(tmp_path.glob("*.tmp*"))
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["render", "--scenario", "nope", "--out", "x.png"], "valid: highway_dense"),
+        (["scenarios", "--benchmark", "nope"], "valid: train, id, long, ood"),
+        (["scenarios", "--profile", "nope"], "valid: paper, quick"),
+        (["render", "--scenario", "cut_in", "--variant", "weird", "--out", "x.png"], "valid: base"),
+        (["render", "--scenario", "cut_in", "--frames", "-3", "--out", "x.png"], "--frames"),
+        (["scenarios", "--no-such-option"], "No such option"),
+    ],
+)
+def test_user_mistakes_exit_2_with_one_line(args, needle, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(args, capsys)
+    assert code == 2
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and needle in lines[0], err
+    assert "Traceback" not in err + out
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_console_script_entry_point(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "rogctl.cli", "scenarios", "--benchmark", "idx"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "unknown benchmark 'idx'" in proc.stderr

@@ -1,0 +1,79 @@
+"""Kinematics properties (DESIGN §4): braking distance, heading, batching, non-negative speed."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rogctl.core.kinematics import EGO_PARAMS, actor_step, ego_step
+
+speeds = st.floats(0.5, 35.0)
+angles = st.floats(-np.pi, np.pi)
+unit = st.floats(0.0, 1.0)
+
+
+@given(v=speeds, yaw=angles)
+@settings(max_examples=60, deadline=None)
+def test_full_braking_stops_within_analytic_distance(v, yaw):
+    state = np.array([0.0, 0.0, yaw, v])
+    brake = np.array([0.0, 1.0, 0.0])
+    for _ in range(int(v / 4.0 / 0.05) + 40):
+        state = ego_step(state, brake)
+    expected = v**2 / (2 * -EGO_PARAMS.brake_accel)
+    assert state[3] == 0.0
+    assert np.hypot(state[0], state[1]) == pytest.approx(expected, rel=0.02)
+
+
+@given(v=speeds, yaw=angles, throttle=unit, brake=unit)
+@settings(max_examples=60, deadline=None)
+def test_zero_steer_keeps_heading(v, yaw, throttle, brake):
+    state = np.array([1.0, -2.0, yaw, v])
+    for _ in range(20):
+        state = ego_step(state, np.array([throttle, brake, 0.0]))
+    assert state[2] == pytest.approx(yaw, abs=1e-12)
+
+
+@pytest.mark.parametrize("shape", [(), (1,), (7,), (3, 5)])
+def test_batch_equals_single_calls(shape):
+    rng = np.random.default_rng(0)
+    states = np.concatenate([rng.normal(0, 10, shape + (2,)), rng.uniform(-3, 3, shape + (1,)), rng.uniform(0, 30, shape + (1,))], -1)
+    controls = np.concatenate([rng.uniform(0, 1, shape + (2,)), rng.uniform(-1, 1, shape + (1,))], -1)
+    batch = ego_step(states, controls)
+    assert batch.shape == shape + (4,)
+    flat_s, flat_c = states.reshape(-1, 4), controls.reshape(-1, 3)
+    singles = np.array([ego_step(s, c) for s, c in zip(flat_s, flat_c)]).reshape(shape + (4,))
+    np.testing.assert_array_equal(batch, singles)
+
+
+def test_empty_batch():
+    assert ego_step(np.zeros((0, 4)), np.zeros((0, 3))).shape == (0, 4)
+
+
+@given(v=st.floats(0.0, 35.0), throttle=unit, brake=unit, steer=st.floats(-1, 1))
+@settings(max_examples=80, deadline=None)
+def test_speed_never_negative(v, throttle, brake, steer):
+    state = np.array([0.0, 0.0, 0.0, v])
+    for _ in range(30):
+        state = ego_step(state, np.array([throttle, brake, steer]))
+        assert state[3] >= 0.0
+
+
+def test_positive_steer_turns_left():
+    state = np.array([0.0, 0.0, 0.0, 10.0])
+    for _ in range(20):
+        state = ego_step(state, np.array([0.0, 0.0, 0.5]))
+    assert state[2] > 0.1 and state[1] > 0.0
+
+
+@given(v=st.floats(0.0, 30.0), accel=st.floats(-8, 3), steering=st.floats(-0.5, 0.5))
+@settings(max_examples=60, deadline=None)
+def test_actor_step_matches_highway_env_vehicle(v, accel, steering):
+    """Our vectorized actor model is highway-env's Vehicle.step (speed floored at 0)."""
+    from highway_env.vehicle.kinematics import Vehicle
+
+    veh = Vehicle(None, [0.0, 0.0], 0.3, v)
+    veh.act({"acceleration": accel, "steering": steering})
+    veh.step(0.05)
+    ours = actor_step(np.array([0.0, 0.0, 0.3, v]), accel, steering, Vehicle.LENGTH)
+    np.testing.assert_allclose(ours[:3], [*veh.position, veh.heading], atol=1e-9)
+    assert ours[3] == pytest.approx(max(0.0, veh.speed), abs=1e-9)

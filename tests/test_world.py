@@ -1,0 +1,136 @@
+"""The highway-env world (DESIGN §3): scenarios, collisions as events, red lights, outside lanes, seeds."""
+
+import numpy as np
+import pytest
+
+from rogctl.core.sim.fov import in_fov
+from rogctl.core.sim.infractions import CollisionDeduplicator, InfractionRules
+from rogctl.core.sim.networks import straight_road
+from rogctl.core.sim.route import RouteLeg
+from rogctl.core.sim.scenarios import SCENARIO_TYPES, VARIANTS, SceneBuilder, build_scenario
+from rogctl.core.sim.traffic_lights import SignalController, SignalTiming, TrafficLight
+from rogctl.core.sim.world import SceneMeta
+
+CRUISE = np.array([0.25, 0.0, 0.0])
+
+
+def _straight_scene(seed=0, lanes=2, length=400.0):
+    net, junction = straight_road(lanes, length, 4.0, 20.0)
+    return SceneBuilder(net, junction, seed, VARIANTS["base"])
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIO_TYPES))
+@pytest.mark.parametrize("seed", [0, 7])
+def test_every_scenario_builds_and_runs_200_frames(scenario, seed):
+    world = build_scenario(scenario, seed)
+    assert world.route.length_m > 50.0
+    for _ in range(200):
+        if world.done:
+            break
+        world.step(CRUISE)
+    assert world.frame > 0 and 0.0 <= world.rc_pct <= 100.0
+
+
+def test_same_seed_same_scene():
+    runs = []
+    for _ in range(2):
+        world = build_scenario("highway_dense", 3)
+        for _ in range(60):
+            world.step(CRUISE)
+        runs.append(world.actors())
+    np.testing.assert_array_equal(runs[0].boxes, runs[1].boxes)
+    np.testing.assert_array_equal(runs[0].ids, runs[1].ids)
+    assert not np.array_equal(build_scenario("highway_dense", 4).actors().boxes[:3], runs[0].boxes[:3])
+
+
+def test_crash_into_stopped_vehicle_is_one_collision_event():
+    b = _straight_scene()
+    stopped = b.vehicle(("a", "b", 0), 90.0, 0.0, target_speed=0.0, lane_change=False)
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 350.0)], 10.0, SceneMeta("test", "base", 0, "-"))
+    for _ in range(80):  # drive through it: collisions do not end the route
+        world.step(np.array([0.6, 0.0, 0.0]))
+    events = [e for e in world.events if e.type.startswith("collision")]
+    assert [e.type for e in events] == ["collision_vehicle"]
+    assert events[0].actor_id == stopped.actor_id
+    assert not world.done
+
+
+def test_contact_below_min_speed_is_ignored():
+    b = _straight_scene()
+    b.static(("a", "b", 0), 52.5, 0.0, 2.0, 2.0)  # touching the ego's front bumper at start
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 350.0)], 0.0, SceneMeta("test", "base", 0, "-"))
+    for _ in range(10):
+        world.step(np.array([0.0, 1.0, 0.0]))
+    assert world.events == []
+
+
+def test_deduplication_same_actor_within_5s_or_5m():
+    dedup = CollisionDeduplicator(InfractionRules())
+    assert dedup.register(3, 0.0, np.array([0.0, 0.0]))
+    assert not dedup.register(3, 4.0, np.array([20.0, 0.0]))  # within 5 s
+    assert not dedup.register(3, 10.0, np.array([22.0, 0.0]))  # within 5 m
+    assert dedup.register(3, 20.0, np.array([60.0, 0.0]))
+    assert dedup.register(4, 20.0, np.array([60.0, 0.0]))  # another actor
+
+
+def test_running_a_red_light():
+    b = _straight_scene()
+    lane = b.network.get_lane(("a", "b", 0))
+    light = TrafficLight(1, ("a", "b", 0), 120.0, 0, lane.position(120.0, 0.0), 0.0)
+    b.signals.append(SignalController([light], SignalTiming(green_s=0.0, amber_s=0.0, all_red_s=100.0)))
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 350.0)], 10.0, SceneMeta("test", "base", 0, "-"))
+    for _ in range(200):
+        world.step(np.array([0.2, 0.0, 0.0]))
+    assert [e.type for e in world.events] == ["red_light"]
+
+
+def test_stopping_at_red_is_no_infraction_and_npcs_queue():
+    b = _straight_scene()
+    lane = b.network.get_lane(("a", "b", 1))
+    light = TrafficLight(1, ("a", "b", 1), 150.0, 0, lane.position(150.0, 0.0), 0.0)
+    b.signals.append(SignalController([light], SignalTiming(green_s=0.0, amber_s=0.0, all_red_s=100.0)))
+    npc = b.vehicle(("a", "b", 1), 100.0, 10.0, target_speed=10.0, lane_change=False)
+    world = b.build([RouteLeg(("a", "b", 0), 20.0, 350.0)], 0.0, SceneMeta("test", "base", 0, "-"))
+    for _ in range(400):
+        world.step(np.array([0.0, 1.0, 0.0]))
+    assert world.events == []
+    assert npc.speed < 0.5 and npc.position[0] < 150.0  # IDM stopped at the red stop line
+
+
+def test_leaving_the_road_is_outside_lanes():
+    b = _straight_scene(lanes=1)
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 350.0)], 8.0, SceneMeta("test", "base", 0, "-"))
+    for k in range(60):
+        world.step(np.array([0.2, 0.0, 0.6 if k < 15 else 0.0]))
+    world.finalize()
+    outside = [e for e in world.events if e.type == "outside_lanes"]
+    assert len(outside) == 1 and outside[0].value > 1.0
+    assert world.outside_m == pytest.approx(outside[0].value)
+
+
+def test_route_completion_reaches_100():
+    b = _straight_scene()
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 120.0)], 10.0, SceneMeta("test", "base", 0, "-"))
+    from rogctl.core.control import DrivingController
+
+    ctrl = DrivingController()
+    state = ctrl.initial_state(1)
+    while not world.done:
+        u, state = ctrl.controls(world.ego_state[None], world.route.points[None], np.array([10.0]), state)
+        world.step(u[0])
+    assert world.end_reason == "completed" and world.rc_pct == 100.0
+
+
+def test_fov_cone():
+    ego = np.array([0.0, 0.0, 0.0])
+    boxes = np.array(
+        [
+            [20.0, 0.0, 4.0, 2.0, 0.0],  # ahead
+            [-20.0, 0.0, 4.0, 2.0, 0.0],  # behind
+            [10.0, 20.0, 4.0, 2.0, 0.0],  # 63° to the left: outside 55°
+            [60.0, 0.0, 4.0, 2.0, 0.0],  # too far
+            [50.5, 0.0, 4.0, 2.0, 0.0],  # rear corners at 48.5 m: visible
+        ]
+    )
+    np.testing.assert_array_equal(in_fov(ego, boxes), [True, False, False, False, True])
+    assert in_fov(ego, np.zeros((0, 5))).shape == (0,)
