@@ -20,7 +20,8 @@ test: setup
 	$(BIN)/python -m pytest -q -n 2
 
 bench: setup
-	$(BIN)/python benchmarks/world_step.py
+	@mkdir -p reports
+	$(BIN)/python benchmarks/run_all.py reports/bench.json
 
 SCENE_TYPES := highway_dense hard_brake cut_in merge_slow_traffic junction_turn signalized_junction obstacle_in_lane crossing_object roundabout
 
@@ -28,7 +29,11 @@ demo: setup
 	$(ROGCTL) scenarios
 	$(ROGCTL) scenarios --benchmark id --profile $(PROFILE)
 	@mkdir -p reports/figures/scenes
-	@for t in $(SCENE_TYPES); do $(ROGCTL) render --scenario $$t --seed 0 --out reports/figures/scenes/$$t.png || exit 1; done
+	@for t in $(SCENE_TYPES); do $(ROGCTL) render --scenario $$t --seed 0 --frames 20 --out reports/figures/scenes/$$t.png || exit 1; done
+	$(MAKE) data/eval/pdm_lite_id.parquet data/eval/rog_id.parquet
+
+data/eval/%_id.parquet: | setup
+	$(ROGCTL) evaluate --driver $* --benchmark id --profile $(PROFILE) --workers $(WORKERS) --out $@
 
 clean-data:
 	rm -rf data/*.parquet data/*.parts data/eval data/models

@@ -43,3 +43,42 @@ class Driver(Protocol):
 
     def act(self, world: "World") -> DriverOutput:
         """Decide this frame's controls from the world's current state (does not step the world)."""
+
+
+EXPERT_DRIVERS = ("pdm_lite", "rog")
+
+
+class UnknownDriver(ValueError):
+    """A driver name that is neither an expert nor a checkpoint file (one-line message)."""
+
+
+def make_driver(spec: str, **expert_options) -> Driver:
+    """A driver from its name: ``pdm_lite``, ``rog`` or a path to a student checkpoint (``.pt``).
+
+    ``expert_options`` go to the RoG expert (``expansion``, ``fov_alignment``).
+    """
+    if spec == "pdm_lite":
+        from rogctl.core.expert.pdm_lite import PDMLiteExpert
+
+        return PDMLiteExpert()
+    if spec == "rog":
+        from rogctl.core.expert.rog import RogExpert
+
+        return RogExpert(**expert_options)
+    if spec.endswith(".pt"):
+        from pathlib import Path
+
+        from rogctl.core.policy.student import StudentDriver
+
+        path = Path(spec)
+        if not path.is_file():
+            raise UnknownDriver(f"--driver {spec}: no such checkpoint file")
+        return StudentDriver(path)
+    raise UnknownDriver(f"unknown driver '{spec}'; valid: {', '.join(EXPERT_DRIVERS)} or a checkpoint path ending in .pt")
+
+
+def driver_name(spec: str) -> str:
+    """The name a driver is reported under: the expert name or the checkpoint's file stem."""
+    from pathlib import Path
+
+    return Path(spec).stem if spec.endswith(".pt") else spec

@@ -1,0 +1,96 @@
+"""`rogctl evaluate`: closed-loop scores of a driver on a benchmark (DESIGN §9)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from rogctl.commands._common import ProfileOption, UserError, command_line, console, err_console, load_profile_or_fail, refuse_overwrite
+
+
+def evaluate(
+    driver: str = typer.Option(..., "--driver", help="pdm_lite, rog, or a student checkpoint (.pt)."),
+    benchmark: str = typer.Option("id", "--benchmark", help="id, long, ood (or train)."),
+    profile: str = ProfileOption,
+    out: Path = typer.Option(None, "--out", help="Output Parquet (default data/eval/<driver>_<benchmark>.parquet)."),
+    workers: int = typer.Option(None, "--workers", min=1, help="Worker processes (default: all cores)."),
+    max_frames: int = typer.Option(None, "--max-frames", min=1, help="Frame cap per route (default: the profile's)."),
+    no_expansion: bool = typer.Option(False, "--no-expansion", help="RoG expert without solution-space expansion."),
+    no_fov_alignment: bool = typer.Option(False, "--no-fov-alignment", help="RoG expert planning with privileged (all) actors."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap CIs."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
+) -> None:
+    """Drive every route of a benchmark and score it with the leaderboard's rules."""
+    from rogctl.core.driver import driver_name, make_driver
+    from rogctl.core.evaluate import EvalConfig, run_evaluate, summarize_routes
+    from rogctl.core.parallel import default_workers
+    from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
+    from rogctl.core.sim.scenarios import UnknownName
+    from rogctl.core.sim.world import WorldConfig
+
+    prof = load_profile_or_fail(profile)
+    if benchmark not in BENCHMARKS:
+        raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
+    expert_options = {}
+    if no_expansion or no_fov_alignment:
+        if driver != "rog":
+            raise UserError("--no-expansion / --no-fov-alignment apply to --driver rog only")
+        expert_options = {"expansion": not no_expansion, "fov_alignment": not no_fov_alignment}
+    make_driver(driver, **expert_options)  # fail fast on a bad name or checkpoint, before any work
+    out = out or Path("data/eval") / f"{driver_name(driver)}_{benchmark}.parquet"
+    refuse_overwrite(out, force)
+    if force:
+        from rogctl.core.dataset import ShardStore
+
+        ShardStore(out).remove()
+    cfg = EvalConfig(
+        benchmark=benchmark,
+        driver=driver,
+        out=out,
+        profile=prof,
+        workers=workers or default_workers(),
+        max_frames=max_frames or int(prof["collect"]["max_frames"]),
+        world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])),
+        expert_options=expert_options,
+        command=tuple(command_line()),
+        seed=seed,
+    )
+    total = len(benchmark_routes(benchmark, prof))
+    ds_so_far: list[float] = []
+    with Progress(TextColumn("[bold]evaluate[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("DS so far {task.fields[ds]}"), TimeElapsedColumn(), console=err_console) as bar:
+        task = bar.add_task(f"{driver_name(driver)} on {benchmark}", total=total, ds="–")
+
+        def on_route(route_id: str, row: dict) -> None:
+            ds_so_far.append(row["ds"])
+            bar.update(task, advance=1, ds=f"{sum(ds_so_far) / len(ds_so_far):.1f}")
+
+        from rogctl.core.dataset import ShardStore
+
+        bar.update(task, advance=len(ShardStore(out).done_routes()))
+        result = run_evaluate(cfg, on_route)
+    if result.failures:
+        table = Table(title=f"{len(result.failures)} route(s) failed (rerun to retry only these)")
+        table.add_column("route")
+        table.add_column("error")
+        for f in result.failures:
+            table.add_row(f.key, f.error)
+        err_console.print(table)
+        raise typer.Exit(1)
+    _print_summary(driver_name(driver), benchmark, result.rows, summarize_routes(result.rows, seed), out)
+
+
+def _print_summary(name: str, benchmark: str, rows: list[dict], s: dict, out: Path) -> None:
+    table = Table(title=f"{name} on {benchmark}: {s['n_routes']} routes (95 % bootstrap CI)")
+    for col in ("metric", "mean", "95 % CI"):
+        table.add_column(col, justify="right")
+    for key, label in (("ds", "Driving score"), ("sr", "Success rate"), ("rc", "Route completion")):
+        table.add_row(label, f"{s[key + '_mean']:.1f}", f"[{s[key + '_lo']:.1f}, {s[key + '_hi']:.1f}]")
+    console.print(table)
+    console.print(f"wrote {out}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("evaluate")(evaluate)

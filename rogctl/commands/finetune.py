@@ -1,0 +1,54 @@
+"""`rogctl finetune`: train the student on samples (pre-training from scratch or post-training)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from rogctl.commands._common import ProfileOption, UserError, command_line, console, err_console, load_profile_or_fail, refuse_overwrite
+
+
+def finetune(
+    data: list[Path] = typer.Argument(..., help="samples Parquet file(s)."),
+    out: Path = typer.Option(..., "--out", help="Output checkpoint (.pt); the log goes to NAME.log.parquet."),
+    init: Path = typer.Option(None, "--init", help="Start from this checkpoint (post-training)."),
+    from_scratch: bool = typer.Option(False, "--from-scratch", help="Train a fresh model (pre-training; the profile's lr/epochs)."),
+    profile: str = ProfileOption,
+    epochs: int = typer.Option(None, "--epochs", min=1, help="Epochs (default: 5, or the profile's for --from-scratch)."),
+    batch_size: int = typer.Option(None, "--batch-size", min=1, help="Batch (default: 24, or the profile's)."),
+    lr: float = typer.Option(None, "--lr", min=1e-9, help="Learning rate (default: 1e-5, or the profile's)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of initialisation, shuffling and the validation split."),
+    max_steps: int = typer.Option(None, "--max-steps", min=1, help="Stop after this many steps."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing checkpoint."),
+) -> None:
+    """AdamW + L1 imitation on the geo and temp heads; deterministic with --seed."""
+    from rogctl.core.train import FinetuneConfig, FinetuneError, run_finetune
+
+    if from_scratch == (init is not None):
+        raise UserError("give exactly one of --init MODEL and --from-scratch")
+    if out.suffix != ".pt":
+        raise UserError(f"--out {out}: expected a .pt checkpoint path")
+    prof = load_profile_or_fail(profile)
+    refuse_overwrite(out, force)
+    f = prof["finetune"]
+    cfg = FinetuneConfig(
+        data=list(data), out=out, init=init, from_scratch=from_scratch,
+        epochs=epochs or (int(f["pretrain_epochs"]) if from_scratch else 5),
+        batch_size=batch_size or (int(f["pretrain_batch"]) if from_scratch else 24),
+        lr=lr or (float(f["pretrain_lr"]) if from_scratch else 1e-5),
+        seed=seed, max_steps=max_steps, schedule="cosine" if from_scratch else "constant",
+        command=command_line(), profile=prof["name"],
+    )
+    with Progress(TextColumn("[bold]finetune[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn(), console=err_console) as bar:
+        task = bar.add_task("steps", total=None, loss="–")
+        try:
+            result = run_finetune(cfg, progress=lambda step, loss: bar.update(task, completed=step, loss=f"{loss:.3f}"), on_start=lambda total: bar.update(task, total=total))
+        except FinetuneError as exc:
+            raise UserError(str(exc)) from None
+    console.print(f"{result.steps} steps, {result.epochs} epochs, final validation L1 {result.final_val_loss:.3f} m · wrote {result.checkpoint} and {result.log_path}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("finetune")(finetune)

@@ -1,0 +1,149 @@
+"""Training-data collection: the pre-training run (expert in control, DESIGN §8 ``--driver expert``).
+
+Every k-th frame of the PDM-Lite expert driving the ``train`` routes becomes a ``phase = pretrain``
+sample labelled with the expert's plan. :func:`sample_row` is the one place a ``samples`` row is
+made; the DAgger episodes (``core/episode.py``) use it too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rogctl.core.dataset import ShardStore, build_provenance
+from rogctl.core.driver import DriverOutput, make_driver
+from rogctl.core.parallel import TaskFailure, run_tasks
+from rogctl.core.policy.featurizer import FeaturizerConfig, featurize, featurizer_metadata
+from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world
+from rogctl.core.sim.world import World, WorldConfig
+
+NAN = float("nan")
+
+
+def sample_row(
+    world: World,
+    run_id: str,
+    obs: np.ndarray,
+    expert: DriverOutput,
+    *,
+    phase: str,
+    controller: str,
+    ttc: float,
+    trigger: str = "",
+    event_type: str = "",
+    event_id: int = -1,
+    frames_to_event: int = 0,
+    student: DriverOutput | None = None,
+    source: str | None = None,
+    frame: int | None = None,
+) -> dict:
+    """One ``samples`` row for the current frame of ``world``: observation, expert label, context."""
+    info = expert.info
+    return {
+        "run_id": run_id,
+        "route_id": world.meta.route_id,
+        "scenario": world.meta.scenario,
+        "variant": world.meta.variant,
+        "seed": world.meta.seed,
+        "frame": world.frame if frame is None else frame,
+        "phase": phase,
+        "trigger": trigger,
+        "event_type": event_type,
+        "event_id": event_id,
+        "frames_to_event": frames_to_event,
+        "controller": controller,
+        "obs": np.asarray(obs, np.float32).tolist(),
+        "geo": np.asarray(expert.geo, np.float32).reshape(-1).tolist(),
+        "temp": np.asarray(expert.temp, np.float32).reshape(-1).tolist(),
+        "expert_target_speed": float(expert.target_speed),
+        "expert_steer": float(expert.controls[2]),
+        "student_target_speed": NAN if student is None else float(student.target_speed),
+        "student_steer": NAN if student is None else float(student.controls[2]),
+        "ego_speed": float(world.ego_state[3]),
+        "rttc": float(info.get("rttc", np.inf)),
+        "ttc": float(ttc),
+        "actor_id": int(info.get("actor_id", -1)),
+        "actor_visible": bool(info.get("actor_visible", False)),
+        "source": source or ("pretrain" if phase == "pretrain" else "post"),
+    }
+
+
+@dataclass(frozen=True)
+class PretrainTask:
+    """Drive one route with the expert in control and keep every ``every``-th frame."""
+
+    expert: str
+    every: int
+    max_frames: int
+    world: WorldConfig
+    featurizer: FeaturizerConfig
+    run_id: str
+
+    def __call__(self, spec: RouteSpec) -> dict[str, list[dict]]:
+        from rogctl.core.ttc import nuplan_ttc
+
+        driver = make_driver(self.expert)
+        world = build_route_world(spec, self.world)
+        driver.reset(world)
+        size = (world.ego.LENGTH, world.ego.WIDTH)
+        rows = []
+        while not world.done and world.frame < self.max_frames:
+            out = driver.act(world)
+            if world.frame % self.every == 0:
+                ttc = nuplan_ttc(world.ego_state, size, world.actors(), world.in_junction)
+                rows.append(sample_row(world, self.run_id, featurize(world, self.featurizer), out, phase="pretrain", controller="expert", ttc=ttc))
+            world.step(out.controls)
+        return {"samples": rows}
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    out: Path
+    profile: dict
+    expert: str = "pdm_lite"
+    benchmark: str = "train"
+    every: int = 1
+    workers: int = 1
+    max_frames: int = 2400
+    world: WorldConfig = WorldConfig()
+    featurizer: FeaturizerConfig = FeaturizerConfig()
+    command: tuple[str, ...] = ()
+    seed: int = 0
+
+
+@dataclass
+class CollectResult:
+    out: Path
+    samples: int
+    failures: list[TaskFailure]
+    per_scenario: dict[str, int]
+
+
+def run_collect_expert(cfg: CollectConfig, on_route: Callable[[str, int], None] | None = None) -> CollectResult:
+    """The pre-training collection over the benchmark's routes, resumable per route."""
+    specs = benchmark_routes(cfg.benchmark, cfg.profile)
+    store = ShardStore(cfg.out)
+    done = store.done_routes()
+    todo = [s for s in specs if s.route_id not in done]
+    run_id = f"pretrain-{cfg.profile['name']}"
+
+    def keep(route_id: str, tables: dict) -> None:
+        store.write_route(route_id, {"samples": (tables["samples"], "samples")})
+        if on_route:
+            on_route(route_id, len(tables["samples"]))
+
+    task = PretrainTask(cfg.expert, cfg.every, cfg.max_frames, cfg.world, cfg.featurizer, run_id)
+    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers)
+    if failures:
+        return CollectResult(cfg.out, 0, failures, {})
+    provenance = build_provenance(list(cfg.command), seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"expert": cfg.expert, "every": cfg.every, **featurizer_metadata(cfg.featurizer)})
+    store.assemble("samples", "samples", provenance, cfg.out, [s.route_id for s in specs])
+    store.remove()
+    import polars as pl
+
+    counts = pl.read_parquet(cfg.out, columns=["scenario"]).group_by("scenario").len().sort("scenario")
+    per = dict(zip(counts["scenario"].to_list(), counts["len"].to_list()))
+    return CollectResult(cfg.out, sum(per.values()), [], per)
