@@ -134,3 +134,20 @@ def test_fov_cone():
     )
     np.testing.assert_array_equal(in_fov(ego, boxes), [True, False, False, False, True])
     assert in_fov(ego, np.zeros((0, 5))).shape == (0,)
+
+
+def test_gymnasium_wrapper_follows_the_api():
+    from gymnasium.utils.env_checker import check_env
+
+    from rogctl.core.sim import RogEnv
+
+    env = RogEnv("cut_in", max_frames=50)
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    total, done, truncated = 0.0, False, False
+    while not (done or truncated):
+        obs, reward, done, truncated, info = env.step(np.array([0.3, 0.0, 0.0], np.float32))
+        total += reward
+    assert truncated and total > 0.5  # progress is rewarded
+    assert env.render().shape[2] == 3

@@ -39,8 +39,13 @@ def sample_row(
     student: DriverOutput | None = None,
     source: str | None = None,
     frame: int | None = None,
+    actor_id: int | None = None,
+    actor_visible: bool | None = None,
 ) -> dict:
-    """One ``samples`` row for the current frame of ``world``: observation, expert label, context."""
+    """One ``samples`` row for the current frame of ``world``: observation, expert label, context.
+
+    ``actor_id``/``actor_visible`` override the expert's responsible actor (an infraction's actor
+    for pre-takeover frames); ``frame`` overrides the world's frame (rows built after the fact)."""
     info = expert.info
     return {
         "run_id": run_id,
@@ -65,8 +70,8 @@ def sample_row(
         "ego_speed": float(world.ego_state[3]),
         "rttc": float(info.get("rttc", np.inf)),
         "ttc": float(ttc),
-        "actor_id": int(info.get("actor_id", -1)),
-        "actor_visible": bool(info.get("actor_visible", False)),
+        "actor_id": int(info.get("actor_id", -1)) if actor_id is None else int(actor_id),
+        "actor_visible": bool(info.get("actor_visible", False)) if actor_visible is None else bool(actor_visible),
         "source": source or ("pretrain" if phase == "pretrain" else "post"),
     }
 

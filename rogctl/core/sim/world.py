@@ -133,6 +133,7 @@ class World:
         self.driven_m = 0.0
         self.outside_m = 0.0
         self._outside_run_m: float | None = None
+        self.outside_started = False  # the ego left the lanes in this very frame
         self._still_s = 0.0
         self._dedup = CollisionDeduplicator(config.rules)
         self.progress_s, self._lateral = route.project(self.ego.position, 0.0)
@@ -260,6 +261,7 @@ class World:
                 events.append(InfractionEvent(self.frame, "red_light", light.light_id, state[State.SPEED]))
         # 3. Outside lanes (junctions exempt); one event per excursion carrying its length.
         outside = not self.in_junction and not self._on_route_road(state[:2], state[State.YAW])
+        self.outside_started = outside and self._outside_run_m is None
         if outside:
             self.outside_m += step_m
             self._outside_run_m = (self._outside_run_m or 0.0) + step_m

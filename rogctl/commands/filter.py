@@ -1,0 +1,46 @@
+"""`rogctl filter`: the App. D.6 rules over collected takeover samples, with a per-rule report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from rogctl.commands._common import UserError, command_line, console, refuse_overwrite
+
+
+def filter_cmd(
+    inputs: list[Path] = typer.Argument(..., help="samples Parquet files from `rogctl collect --trigger ...`."),
+    out: Path = typer.Option(..., "--out", help="Output samples Parquet."),
+    no_observability_filter: bool = typer.Option(False, "--no-observability-filter", help="Keep pre-takeover collision frames whose actor was out of view (ablation)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
+) -> None:
+    """Keep informative samples: discrepancy, stuck and observability rules."""
+    from rogctl.core.filters import apply_filters
+    from rogctl.core.samples_io import read_samples, write_samples
+
+    refuse_overwrite(out, force)
+    df, featurizer = read_samples(inputs)
+    if df.height == 0:
+        raise UserError(f"{', '.join(map(str, inputs))}: no samples to filter")
+    kept, report = apply_filters(df, observability=not no_observability_filter)
+    table = Table(title=f"filter: {report.rows_in} samples in")
+    table.add_column("rule (in order)")
+    table.add_column("removed", justify="right")
+    for name, n in report.removed:
+        table.add_row(name, str(n))
+    table.add_row("[bold]kept", f"[bold]{kept.height}")
+    console.print(table)
+    comp = Table(title="kept samples by trigger and phase (paper Tab. 7)")
+    for col in ("trigger", "phase", "samples"):
+        comp.add_column(col, justify="right" if col == "samples" else "left")
+    for row in report.kept.iter_rows(named=True):
+        comp.add_row(row["trigger"], row["phase"], str(row["samples"]))
+    console.print(comp)
+    write_samples(out, kept, featurizer, command_line(), list(inputs), {"filter": {"observability": not no_observability_filter, "removed": report.removed}})
+    console.print(f"wrote {out}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("filter")(filter_cmd)

@@ -1,0 +1,146 @@
+"""The closed-loop DAgger driver (DESIGN §8): the student proposes, the expert runs in shadow, triggers
+decide who is in control, and takeover windows become training samples.
+
+Per frame: 1. the expert plans (always: labels and triggers); 2. the student plans while it is in
+control; 3. the frame is buffered (observation, both plans, context); 4. triggers fire on the
+student's frames — solvability-aware and restart before the step, infractions after it; 5. the
+chosen controls step the world. A fired trigger opens a post-takeover window with the expert in
+control (40 frames; 80 for restart) and, for infractions, keeps the 40 student frames before it,
+labelled with the expert's counterfactual plans. Afterwards the student drives again and the route
+goes on. A frame belongs to at most one window (first claim wins), so nothing is duplicated.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rogctl.core.collect import sample_row
+from rogctl.core.driver import Driver, DriverOutput
+from rogctl.core.policy.featurizer import FeaturizerConfig, featurize
+from rogctl.core.sim.fov import in_fov
+from rogctl.core.sim.world import World
+from rogctl.core.triggers import InfractionTrigger, RestartTrigger, SolvabilityTrigger, TriggerConfig
+
+TRIGGER_MODES = ("infraction", "solvability")
+
+
+@dataclass
+class BufferedFrame:
+    """What a frame leaves behind until we know whether a window claims it."""
+
+    frame: int
+    row_args: dict  # keyword arguments of sample_row, minus the phase/event fields
+    controller: str
+    visible_ids: frozenset
+
+
+@dataclass
+class TakeoverEvent:
+    """One takeover: the trigger, its outcome, the frame, the responsible actor and its visibility."""
+
+    event_id: int
+    trigger: str
+    outcome: str
+    frame: int
+    actor_id: int
+    actor_visible: bool
+    pre_frames: int = 0
+    post_frames: int = 0
+
+    def to_row(self, route_id: str, run_id: str) -> dict:
+        return {"run_id": run_id, "route_id": route_id, **{k: getattr(self, k) for k in ("event_id", "trigger", "outcome", "frame", "actor_id", "actor_visible", "pre_frames", "post_frames")}}
+
+
+@dataclass
+class EpisodeResult:
+    samples: list[dict] = field(default_factory=list)
+    events: list[TakeoverEvent] = field(default_factory=list)
+    frames: int = 0
+    student_frames: int = 0
+
+
+def run_episode(
+    world: World,
+    student: Driver,
+    expert: Driver,
+    mode: str,
+    run_id: str,
+    config: TriggerConfig = TriggerConfig(),
+    featurizer: FeaturizerConfig = FeaturizerConfig(),
+    max_frames: int = 2400,
+) -> EpisodeResult:
+    """Drive ``world`` with takeovers (``mode`` 'infraction' or 'solvability'; restart is always on)."""
+    from rogctl.core.ttc import nuplan_ttc
+
+    assert mode in TRIGGER_MODES, mode
+    student.reset(world)
+    expert.reset(world)
+    infraction, solvability, restart = InfractionTrigger(config), SolvabilityTrigger(config), RestartTrigger(config)
+    buffer: deque[BufferedFrame] = deque(maxlen=config.pre_window)  # student frames not yet claimed
+    result = EpisodeResult()
+    takeover_left, active = 0, None  # frames of expert control still to go, and their event
+    size = (world.ego.LENGTH, world.ego.WIDTH)
+
+    def open_window(trigger: str, outcome: str, actor_id: int, pre: bool, post: int) -> None:
+        nonlocal takeover_left, active
+        ev = TakeoverEvent(len(result.events), trigger, outcome, world.frame, actor_id, False)
+        if pre:
+            # The pre-takeover frames: the last student frames, labelled with the expert's counterfactual plans.
+            for b in buffer:
+                result.samples.append(sample_row(**b.row_args, phase="pre", trigger=trigger, event_type=outcome, event_id=ev.event_id, frames_to_event=ev.frame - b.frame, actor_id=actor_id, actor_visible=actor_id in b.visible_ids))
+                ev.pre_frames += 1
+            ev.actor_visible = bool(buffer and actor_id in buffer[-1].visible_ids)
+        buffer.clear()
+        result.events.append(ev)
+        takeover_left, active = post, ev
+
+    while not world.done and world.frame < max_frames:
+        # 1.–2. plans
+        expert_out: DriverOutput = expert.act(world)
+        student_in_control = takeover_left == 0
+        student_out = student.act(world) if student_in_control else None
+        obs = featurize(world, featurizer)
+        ttc = nuplan_ttc(world.ego_state, size, world.actors(), world.in_junction)
+        actors = world.actors()
+        visible_ids = frozenset(actors.ids[in_fov(world.ego_state[:3], actors.boxes)].tolist()) if len(actors) else frozenset()
+        row_args = dict(world=world, run_id=run_id, obs=obs, expert=expert_out, controller="student" if student_in_control else "expert", ttc=ttc, student=student_out, frame=world.frame)
+        info = expert_out.info
+        # 3.–4. triggers before the step (student frames only)
+        if student_in_control:
+            outcome = None
+            if mode == "solvability":
+                outcome = solvability.update(bool(info.get("emergency_stop", False)), float(info.get("rttc", np.inf)), info.get("replan_success"))
+                if outcome is not None:
+                    open_window("solvability", outcome, int(info.get("actor_id", -1)), pre=False, post=config.post_window)
+            if outcome is None and restart.update(world.ego_state[3], expert_out.target_speed):
+                open_window("restart", RestartTrigger.RESTART, -1, pre=False, post=config.restart_post_window)
+            student_in_control = takeover_left == 0
+        else:
+            solvability.update(False, np.inf, None)  # keep the 2-of-4 window aligned with time
+        # 5. step with whoever is in control
+        if student_in_control:
+            buffer.append(BufferedFrame(world.frame, row_args, "student", visible_ids))
+            controls = student_out.controls
+            result.student_frames += 1
+        else:
+            row_args["controller"] = "expert"
+            result.samples.append(sample_row(**row_args, phase="post", trigger=active.trigger, event_type=active.outcome, event_id=active.event_id, frames_to_event=active.frame - world.frame))
+            active.post_frames += 1
+            takeover_left -= 1
+            controls = expert_out.controls
+        events = world.step(controls)
+        if student_in_control and mode == "infraction":
+            # outside_lanes events are logged when the excursion ends; the trigger fires when it starts.
+            started = [(e.type, e.actor_id) for e in events if e.type != "outside_lanes"]
+            if world.outside_started:
+                started.append(("outside_lanes", -1))
+            fired = infraction.update([t for t, _ in started])
+            if fired is not None:
+                actor = next(int(a) for t, a in started if t == fired)
+                open_window("infraction", fired, actor, pre=True, post=config.post_window)
+    world.finalize()
+    result.frames = world.frame
+    return result
