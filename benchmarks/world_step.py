@@ -20,7 +20,7 @@ import numpy as np
 from rogctl.core.sim.actors import NpcVehicle
 from rogctl.core.sim.road import FastRoad
 from rogctl.core.sim.route import RouteLeg, build_route
-from rogctl.core.sim.world import SceneMeta, World
+from rogctl.core.sim.world import SceneMeta, World, WorldConfig
 
 FRAMES = 400
 VEHICLES = 50
@@ -55,7 +55,8 @@ def make_world(env) -> World:
     s0 = net.get_lane(lane).local_coordinates(ego.position)[0]
     route = build_route(net, [RouteLeg(lane, s0, s0 + 2000.0)])
     state = np.array([ego.position[0], ego.position[1], ego.heading, ego.speed])
-    return World(road, route, state, SceneMeta("highway_raw", "base", 0, "Merging"))
+    # No culling of vehicles left behind: both sides step the same 50 vehicles throughout.
+    return World(road, route, state, SceneMeta("highway_raw", "base", 0, "Merging"), config=WorldConfig(cull_behind_m=np.inf))
 
 
 def world_fps(world: World) -> float:

@@ -128,8 +128,8 @@ def highway_dense(seed: int, variant: Variant, meta: SceneMeta) -> World:
     b = _highway(seed, variant)
     start, ego_lane = 150.0, int(b.rng.integers(1, 3))
     target = ego_lane + (1 if b.rng.random() < 0.5 else -1)
-    for lane in range(4):
-        b.traffic(("a", "b", lane), 40.0, 700.0, spacing=(22.0, 40.0), speed=(17.0, 23.0))
+    for lane in range(4):  # traffic where the ego can meet it: from 60 m behind to the route's end
+        b.traffic(("a", "b", lane), start - 60.0, start + 420.0, spacing=(24.0, 42.0), speed=(17.0, 23.0))
     _clear_spawn(b, start, ego_lane)
     lc = start + float(b.rng.uniform(60.0, 100.0))
     legs = [RouteLeg(("a", "b", ego_lane), start, lc), RouteLeg(("a", "b", target), lc + 40.0, start + 320.0)]
@@ -161,7 +161,7 @@ def cut_in(seed: int, variant: Variant, meta: SceneMeta) -> World:
 
 def merge_slow_traffic(seed: int, variant: Variant, meta: SceneMeta) -> World:
     """The ego merges from an on-ramp into slow, dense traffic."""
-    net, junction = networks.merge_road(700.0, variant.lane_width, 16.0)
+    net, junction = networks.merge_road(600.0, variant.lane_width, 12.0)
     b = SceneBuilder(net, junction, seed, variant)
     b.traffic(("a", "b", 1), 60.0, 230.0, spacing=(11.0, 16.0), speed=(5.0, 7.0), target_speed=6.0, lane_change=False)
     b.traffic(("b", "c", 1), 0.0, 80.0, spacing=(11.0, 16.0), speed=(5.0, 7.0), target_speed=6.0, lane_change=False)
@@ -169,7 +169,7 @@ def merge_slow_traffic(seed: int, variant: Variant, meta: SceneMeta) -> World:
     b.traffic(("a", "b", 0), 0.0, 230.0, spacing=(25.0, 40.0), speed=(9.0, 12.0), lane_change=False)
     ramp = net.get_lane(("k", "b", 0))
     lc = float(b.rng.uniform(10.0, 30.0))
-    legs = [RouteLeg(("j", "k", 0), 70.0, 150.0), RouteLeg(("k", "b", 0), 0.0, ramp.length), RouteLeg(("b", "c", 2), 0.0, lc), RouteLeg(("b", "c", 1), lc + 25.0, 80.0), RouteLeg(("c", "d", 1), 0.0, 80.0)]
+    legs = [RouteLeg(("j", "k", 0), 100.0, 150.0), RouteLeg(("k", "b", 0), 0.0, ramp.length), RouteLeg(("b", "c", 2), 0.0, lc), RouteLeg(("b", "c", 1), lc + 25.0, 80.0), RouteLeg(("c", "d", 1), 0.0, 50.0)]
     return b.build(legs, 10.0, meta)
 
 

@@ -53,6 +53,8 @@ class WorldConfig:
     background_radius_m: float = 50.0  # vehicles this close define the background speed [m]
     completion_tolerance_m: float = 1.0  # the route is complete this close to its end [m]
     progress_max_offset_m: float = 8.0  # route points farther than this laterally are not "passed" [m]
+    cull_behind_m: float = 120.0  # background vehicles this far behind the ego are removed [m]
+    cull_every: int = 20  # ... checked every this many frames
 
 
 class EgoVehicle(Vehicle):
@@ -211,11 +213,26 @@ class World:
         self.time_s = self.frame * self.config.dt_s
         self._update_signals()
         self._actors = None
+        if self.frame % self.config.cull_every == 0:
+            self._cull_far_behind()
         step_m = float(np.linalg.norm(self.ego.position - prev_xy))
         self.driven_m += step_m
         events = self._detect(step_m)
         self.events += events
         return events
+
+    def _cull_far_behind(self) -> None:
+        """Drop background vehicles far behind the ego: they can no longer interact with it, and
+        highway-env's per-vehicle IDM/MOBIL is the world's main cost."""
+        npcs = [v for v in self.road.vehicles if isinstance(v, NpcVehicle)]
+        if not npcs:
+            return
+        local = to_local(np.array([v.position for v in npcs]), self.ego_state[:3])
+        far = local[:, 0] < -self.config.cull_behind_m
+        if far.any():
+            gone = {id(v) for v, f in zip(npcs, far) if f}
+            self.road.vehicles = [v for v in self.road.vehicles if id(v) not in gone]
+            self.road.invalidate()
 
     def _update_signals(self) -> None:
         for controller in self.signals:
