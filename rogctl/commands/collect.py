@@ -14,7 +14,13 @@ from rogctl.commands._common import ProfileOption, UserError, command_line, cons
 def collect(
     out: Path = typer.Option(..., "--out", help="Output samples Parquet."),
     driver: str = typer.Option(None, "--driver", help="'expert': the expert drives every route (pre-training data)."),
-    expert: str = typer.Option("pdm_lite", "--expert", help="The expert: pdm_lite or rog."),
+    trigger: str = typer.Option(None, "--trigger", help="DAgger run: 'infraction' or 'solvability' takeovers (restart is always on)."),
+    model: Path = typer.Option(None, "--model", help="The student checkpoint driving a DAgger run."),
+    expert: str = typer.Option(None, "--expert", help="pdm_lite or rog (default: pdm_lite with --driver expert, rog with --trigger)."),
+    no_expansion: bool = typer.Option(False, "--no-expansion", help="RoG expert without solution-space expansion (ablation)."),
+    no_fov_alignment: bool = typer.Option(False, "--no-fov-alignment", help="RoG expert with privileged perception (ablation)."),
+    pre_window: int = typer.Option(40, "--pre-window", min=0, max=400, help="Pre-takeover student frames kept (infraction trigger)."),
+    post_window: int = typer.Option(40, "--post-window", min=1, max=400, help="Post-takeover expert frames kept."),
     profile: str = ProfileOption,
     benchmark: str = typer.Option("train", "--benchmark", help="Routes to collect on (the train benchmark)."),
     every: int = typer.Option(None, "--every", min=1, help="Keep every k-th frame (default: the profile's pretrain_every)."),
@@ -23,8 +29,8 @@ def collect(
     seed: int = typer.Option(0, "--seed", help="Recorded seed (scenes are seeded by their routes)."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
 ) -> None:
-    """Collect labelled samples on the train routes."""
-    from rogctl.core.collect import CollectConfig, run_collect_expert
+    """Collect labelled samples on the train routes: pre-training (--driver expert) or DAgger (--trigger)."""
+    from rogctl.core.collect import CollectConfig, DaggerConfig, run_collect_dagger, run_collect_expert
     from rogctl.core.dataset import ShardStore
     from rogctl.core.driver import EXPERT_DRIVERS
     from rogctl.core.parallel import default_workers
@@ -32,8 +38,19 @@ def collect(
     from rogctl.core.sim.scenarios import UnknownName
     from rogctl.core.sim.world import WorldConfig
 
-    if driver != "expert":
-        raise UserError("collect needs --driver expert (pre-training collection)")
+    if (driver is None) == (trigger is None):
+        raise UserError("give exactly one of --driver expert (pre-training data) and --trigger infraction|solvability (DAgger)")
+    if driver is not None and driver != "expert":
+        raise UserError(f"--driver {driver}: collect only knows --driver expert")
+    if trigger is not None and trigger not in ("infraction", "solvability"):
+        raise UserError(f"unknown --trigger '{trigger}'; valid: infraction, solvability")
+    if trigger is not None and model is None:
+        raise UserError("--trigger needs --model MODEL.pt (the student that drives)")
+    if trigger is not None and not model.is_file():
+        raise UserError(f"--model {model}: no such checkpoint file")
+    expert = expert or ("pdm_lite" if driver else "rog")
+    if (no_expansion or no_fov_alignment) and expert != "rog":
+        raise UserError("--no-expansion / --no-fov-alignment apply to --expert rog only")
     if expert not in EXPERT_DRIVERS:
         raise UserError(f"unknown --expert '{expert}'; valid: {', '.join(EXPERT_DRIVERS)}")
     if benchmark not in BENCHMARKS:
@@ -42,15 +59,25 @@ def collect(
     refuse_overwrite(out, force)
     if force:
         ShardStore(out).remove()
-    cfg = CollectConfig(
-        out=out, profile=prof, expert=expert, benchmark=benchmark,
-        every=every or int(prof["collect"]["pretrain_every"]), workers=workers or default_workers(),
+    common = dict(
+        out=out, profile=prof, expert=expert, benchmark=benchmark, workers=workers or default_workers(),
         max_frames=max_frames or int(prof["collect"]["max_frames"]), world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])),
         command=tuple(command_line()), seed=seed,
     )
+    if trigger is None:
+        cfg = CollectConfig(every=every or int(prof["collect"]["pretrain_every"]), **common)
+        run, label = run_collect_expert, f"{expert} on {benchmark}"
+    else:
+        from rogctl.core.policy.checkpoint import load_checkpoint
+        from rogctl.core.triggers import TriggerConfig
+
+        load_checkpoint(model)  # refuse a bad checkpoint before any work
+        options = {"expansion": not no_expansion, "fov_alignment": not no_fov_alignment} if expert == "rog" else {}
+        cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(pre_window=pre_window, post_window=post_window), **common)
+        run, label = run_collect_dagger, f"{trigger} takeovers, {model.stem} + {expert}"
     total = len(benchmark_routes(benchmark, prof))
     with Progress(TextColumn("[bold]collect[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[n]} samples"), TimeElapsedColumn(), console=err_console) as bar:
-        task = bar.add_task(f"{expert} on {benchmark}", total=total, n=0)
+        task = bar.add_task(label, total=total, n=0)
         bar.update(task, advance=len(ShardStore(out).done_routes()))
         n = [0]
 
@@ -58,7 +85,7 @@ def collect(
             n[0] += samples
             bar.update(task, advance=1, n=n[0])
 
-        result = run_collect_expert(cfg, on_route)
+        result = run(cfg, on_route)
     if result.failures:
         table = Table(title=f"{len(result.failures)} route(s) failed (rerun to retry only these)")
         table.add_column("route")
@@ -67,14 +94,36 @@ def collect(
             table.add_row(f.key, f.error)
         err_console.print(table)
         raise typer.Exit(1)
-    table = Table(title=f"pre-training samples ({expert}, every {cfg.every} frames)")
-    table.add_column("scenario")
-    table.add_column("samples", justify="right")
-    for name, count in result.per_scenario.items():
-        table.add_row(name, str(count))
-    table.add_row("[bold]total", f"[bold]{result.samples}")
-    console.print(table)
+    if trigger is None:
+        table = Table(title=f"pre-training samples ({expert}, every {cfg.every} frames)")
+        table.add_column("scenario")
+        table.add_column("samples", justify="right")
+        for name, count in result.per_scenario.items():
+            table.add_row(name, str(count))
+        table.add_row("[bold]total", f"[bold]{result.samples}")
+        console.print(table)
+    else:
+        _print_dagger_summary(out)
     console.print(f"wrote {out}")
+
+
+def _print_dagger_summary(out: Path) -> None:
+    """Events and samples by trigger and outcome (and samples by phase), from the written artifacts."""
+    import polars as pl
+
+    from rogctl.core.dataset import sibling_path
+
+    events = pl.read_parquet(sibling_path(out, "takeovers")).group_by(["trigger", "outcome"]).len().rename({"len": "events"})
+    samples = pl.read_parquet(out, columns=["trigger", "event_type", "phase"]).rename({"event_type": "outcome"})
+    by_phase = samples.group_by(["trigger", "outcome"]).agg((pl.col("phase") == "pre").sum().alias("pre"), (pl.col("phase") == "post").sum().alias("post"))
+    summary = events.join(by_phase, on=["trigger", "outcome"], how="full", coalesce=True).fill_null(0).sort(["trigger", "outcome"])
+    table = Table(title="takeover events and samples")
+    for col in ("trigger", "outcome", "events", "pre samples", "post samples"):
+        table.add_column(col, justify="left" if col in ("trigger", "outcome") else "right")
+    for row in summary.iter_rows(named=True):
+        table.add_row(row["trigger"], row["outcome"], str(row["events"]), str(row["pre"]), str(row["post"]))
+    table.add_row("[bold]total", "", f"[bold]{summary['events'].sum()}", f"[bold]{summary['pre'].sum()}", f"[bold]{summary['post'].sum()}")
+    console.print(table)
 
 
 def register(app: typer.Typer) -> None:

@@ -79,7 +79,7 @@ def evaluate(
             table.add_row(f.key, f.error)
         err_console.print(table)
         raise typer.Exit(1)
-    _print_summary(driver_name(driver), benchmark, result.rows, summarize_routes(result.rows, seed), out)
+    _print_summary(driver_name(driver), benchmark, result.routes, summarize_routes(result.routes, seed), out)
 
 
 def _print_summary(name: str, benchmark: str, rows: list[dict], s: dict, out: Path) -> None:

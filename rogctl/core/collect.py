@@ -152,3 +152,80 @@ def run_collect_expert(cfg: CollectConfig, on_route: Callable[[str, int], None] 
     counts = pl.read_parquet(cfg.out, columns=["scenario"]).group_by("scenario").len().sort("scenario")
     per = dict(zip(counts["scenario"].to_list(), counts["len"].to_list()))
     return CollectResult(cfg.out, sum(per.values()), [], per)
+
+
+@dataclass(frozen=True)
+class DaggerTask:
+    """One route of a DAgger collection run: the student drives, the expert takes over on triggers."""
+
+    model: str
+    mode: str  # 'infraction' | 'solvability'
+    expert: str
+    expert_options: dict
+    max_frames: int
+    world: WorldConfig
+    trigger_config: object
+    run_id: str
+
+    def __call__(self, spec: RouteSpec) -> dict[str, list[dict]]:
+        from rogctl.core.episode import run_episode
+        from rogctl.core.policy.student import StudentDriver
+
+        student = StudentDriver(self.model)
+        expert = make_driver(self.expert, **self.expert_options)
+        world = build_route_world(spec, self.world)
+        result = run_episode(world, student, expert, self.mode, self.run_id, self.trigger_config, student.featurizer_config, self.max_frames)
+        events = [e.to_row(spec.route_id, self.run_id) for e in result.events]
+        return {"samples": result.samples, "takeovers": events, "frames": result.frames, "student_frames": result.student_frames}
+
+
+def run_collect_dagger(cfg: "DaggerConfig", on_route: Callable[[str, int], None] | None = None) -> CollectResult:
+    """A DAgger collection run over the benchmark's routes, resumable per route. The takeover events
+    go to the sibling file ``FILE.takeovers.parquet``."""
+    from rogctl.core.dataset import sibling_path
+    from rogctl.core.policy.checkpoint import read_header
+
+    specs = benchmark_routes(cfg.benchmark, cfg.profile)
+    store = ShardStore(cfg.out)
+    done = store.done_routes()
+    todo = [s for s in specs if s.route_id not in done]
+    run_id = f"{cfg.mode}-{cfg.expert}-{cfg.profile['name']}"
+
+    def keep(route_id: str, tables: dict) -> None:
+        store.write_route(route_id, {"samples": (tables["samples"], "samples"), "takeovers": (tables["takeovers"], "takeovers")})
+        if on_route:
+            on_route(route_id, len(tables["samples"]))
+
+    task = DaggerTask(str(cfg.model), cfg.mode, cfg.expert, dict(cfg.expert_options), cfg.max_frames, cfg.world, cfg.triggers, run_id)
+    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers)
+    if failures:
+        return CollectResult(cfg.out, 0, failures, {})
+    header, _ = read_header(cfg.model)
+    featurizer = FeaturizerConfig.from_dict(header["featurizer"])
+    provenance = build_provenance(list(cfg.command), inputs=[Path(cfg.model)], seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"mode": cfg.mode, "expert": cfg.expert, "expert_options": cfg.expert_options, "triggers": vars(cfg.triggers), **featurizer_metadata(featurizer)})
+    order = [s.route_id for s in specs]
+    store.assemble("samples", "samples", provenance, cfg.out, order)
+    store.assemble("takeovers", "takeovers", provenance, sibling_path(cfg.out, "takeovers"), order)
+    store.remove()
+    import polars as pl
+
+    counts = pl.read_parquet(cfg.out, columns=["scenario"]).group_by("scenario").len().sort("scenario")
+    per = dict(zip(counts["scenario"].to_list(), counts["len"].to_list()))
+    return CollectResult(cfg.out, sum(per.values()), [], per)
+
+
+@dataclass(frozen=True)
+class DaggerConfig:
+    out: Path
+    profile: dict
+    model: Path
+    mode: str
+    expert: str = "rog"
+    expert_options: dict = None
+    benchmark: str = "train"
+    workers: int = 1
+    max_frames: int = 2400
+    world: WorldConfig = WorldConfig()
+    triggers: object = None
+    command: tuple[str, ...] = ()
+    seed: int = 0

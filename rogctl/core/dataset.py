@@ -251,10 +251,19 @@ TableLike = pa.Table | Mapping[str, Any]
 
 
 def _conform(data: Any, schema: Schema) -> pa.Table:
-    """``data`` (pa.Table, column dict, or anything with ``to_arrow()`` such as a polars DataFrame)
+    """``data`` (pa.Table, column dict, list of row dicts, or anything with ``to_arrow()`` such as a
+    polars DataFrame)
     as a table with exactly ``schema``'s columns, in order, cast to its types."""
     if hasattr(data, "to_arrow") and not isinstance(data, pa.Table):
         data = data.to_arrow()
+    if isinstance(data, list):  # rows as dicts: transpose into columns (an empty list is 0 rows)
+        names = schema.fields.names
+        rows = data
+        data = {name: [row[name] for row in rows] for name in names} if rows else {name: [] for name in names}
+        if rows:
+            extra = sorted(set(rows[0]) - set(names))
+            if extra:
+                raise ValueError(f"rows for schema {schema.tag} have unexpected column(s) {extra}")
     if isinstance(data, Mapping):
         columns = dict(data)
     elif isinstance(data, pa.Table):
@@ -563,6 +572,31 @@ TRAIN_LOG = register_schema(
                 ("loss_temp", pa.float64()),  # L1 [m]
                 ("val_loss", pa.float64()),  # NaN except at the last step of an epoch
                 ("lr", pa.float64()),
+            ]
+        ),
+    )
+)
+
+
+# ------------------------------------------------------------------------------------------------------
+# DAgger collection and diagnosis (core/episode.py, core/diagnose.py; DESIGN §8)
+# ------------------------------------------------------------------------------------------------------
+TAKEOVERS = register_schema(
+    Schema(
+        name="takeovers",
+        version=1,
+        fields=pa.schema(
+            [
+                ("run_id", pa.string()),
+                ("route_id", pa.string()),
+                ("event_id", pa.int64()),
+                ("trigger", pa.string()),  # infraction | solvability | restart
+                ("outcome", pa.string()),  # infraction type, replan_success, repeated_replan_success, replan_failure, restart
+                ("frame", pa.int32()),  # frame of the takeover
+                ("actor_id", pa.int64()),  # responsible actor, -1 if none
+                ("actor_visible", pa.bool_()),  # in the student's FoV at the last student frame
+                ("pre_frames", pa.int32()),  # pre-takeover samples kept
+                ("post_frames", pa.int32()),  # post-takeover samples kept
             ]
         ),
     )

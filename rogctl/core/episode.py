@@ -1,8 +1,8 @@
 """The closed-loop DAgger driver (DESIGN §8): the student proposes, the expert runs in shadow, triggers
 decide who is in control, and takeover windows become training samples.
 
-Per frame: 1. the expert plans (always: labels and triggers); 2. the student plans while it is in
-control; 3. the frame is buffered (observation, both plans, context); 4. triggers fire on the
+Per frame: 1. the expert plans (always: labels and triggers); 2. the student plans (always: in shadow
+while the expert drives); 3. the frame is buffered (observation, both plans, context); 4. triggers fire on the
 student's frames — solvability-aware and restart before the step, infractions after it; 5. the
 chosen controls step the world. A fired trigger opens a post-takeover window with the expert in
 control (40 frames; 80 for restart) and, for infractions, keeps the 40 student frames before it,
@@ -98,11 +98,12 @@ def run_episode(
         takeover_left, active = post, ev
 
     while not world.done and world.frame < max_frames:
-        # 1.–2. plans
+        # 1.–2. plans: the student also proposes while the expert drives (shadow), so the discrepancy
+        # filter can compare the two on every sample
         expert_out: DriverOutput = expert.act(world)
         student_in_control = takeover_left == 0
-        student_out = student.act(world) if student_in_control else None
-        obs = featurize(world, featurizer)
+        student_out = student.act(world)
+        obs = student_out.info["obs"] if "obs" in student_out.info else featurize(world, featurizer)
         ttc = nuplan_ttc(world.ego_state, size, world.actors(), world.in_junction)
         actors = world.actors()
         visible_ids = frozenset(actors.ids[in_fov(world.ego_state[:3], actors.boxes)].tolist()) if len(actors) else frozenset()

@@ -74,12 +74,14 @@ def _first_line(err: BaseException) -> str:
 
 
 def _unpickler_reason(err: BaseException) -> str:
-    """The informative part of torch's long weights_only error (``WeightsUnpickler error: ...``)."""
+    """The informative part of torch's long weights_only error, without its boilerplate."""
     text = re.sub(r"\x1b\[[0-9;]*m", "", str(err))
-    marker = "WeightsUnpickler error:"
-    if marker in text:
-        text = text.split(marker, 1)[1].split("Check the documentation", 1)[0]
-        text = text.split(". Please use", 1)[0]
+    text = text.split("Check the documentation", 1)[0]
+    for marker in ("WeightsUnpickler error:", "trusted source."):
+        if marker in text:
+            text = text.split(marker, 1)[1]
+            break
+    text = text.split(". Please use", 1)[0]
     return (" ".join(text.split()) or type(err).__name__)[:200]
 
 
@@ -96,7 +98,7 @@ def read_header(path: os.PathLike | str) -> tuple[dict[str, Any], dict[str, torc
         # weights_only refuses any pickled object that is not a tensor or a plain container; random or
         # tampered bytes fail in the same unpickler, with another reason.
         reason = _unpickler_reason(err)
-        if "unsupported global" in reason.lower():
+        if "global" in reason.lower():  # a class or function the file wants to build
             raise CheckpointError(path, f"refused: the file holds pickled objects that weights_only loading does not allow ({reason})") from None
         raise CheckpointError(path, f"not a torch checkpoint or corrupted ({reason})") from None
     except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile, UnicodeDecodeError, AttributeError, ImportError) as err:

@@ -9,6 +9,8 @@ never influence the readout. The CLS output feeds two MLP heads: ``geo`` (10 pat
 
 from __future__ import annotations
 
+import copy
+import warnings
 from dataclasses import asdict, dataclass, fields
 from enum import IntEnum
 from typing import Any, Mapping
@@ -93,30 +95,37 @@ class StudentModel(nn.Module):
         self.head_geo = nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.Linear(d, out))
         self.head_temp = nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.Linear(d, out))
         nn.init.normal_(self.cls, std=0.02)
+        #: Drop trailing actor columns that no row of the batch uses (saves time in training); off
+        #: for tracing, whose graph must not depend on the data.
+        self.trim_padding = True
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         assert obs.ndim == 2 and obs.shape[1] == self.obs_dim, f"obs must be (N, {self.obs_dim}), got {tuple(obs.shape)}"
         n = obs.shape[0]
+        shape = (n, self.model_config.n_waypoints, 2)
+        if n == 0:  # torch's attention cannot reshape an empty batch's mask
+            return obs.new_zeros(shape), obs.new_zeros(shape)
         tokens = split_obs(obs, self.featurizer_config)
         # Actors are nearest first with padding at the end: drop the trailing columns no row uses
         # (masked keys change nothing, so this only saves time).
-        used = tokens.actor_valid.any(0).nonzero()
-        n_actors = int(used[-1]) + 1 if len(used) else 0
-        actors, valid = tokens.actors[:, :n_actors], tokens.actor_valid[:, :n_actors]
+        actors, valid = tokens.actors, tokens.actor_valid
+        if self.trim_padding:
+            used = valid.any(0).nonzero()
+            n_actors = int(used[-1]) + 1 if len(used) else 0
+            actors, valid = actors[:, :n_actors], valid[:, :n_actors]
         types = self.type_embedding.weight
         fixed = torch.stack(
             [
                 self.cls.expand(n, 1, -1)[:, 0] + types[Token.CLS],
                 self.embed_ego(tokens.ego) + types[Token.EGO],
                 self.embed_light(tokens.light) + types[Token.LIGHT],
-                self.embed_route(tokens.route.reshape(n, -1)) + types[Token.ROUTE],
+                self.embed_route(tokens.route.reshape(n, self.featurizer_config.route_points * POINT_FEATURES)) + types[Token.ROUTE],
             ],
             dim=1,
         )
         x = torch.cat([fixed, self.embed_actor(actors) + types[Token.ACTOR]], dim=1)
         pad = torch.cat([torch.zeros(n, fixed.shape[1], dtype=torch.bool, device=obs.device), ~valid], dim=1)
         h = self.encoder(x, src_key_padding_mask=pad)[:, Token.CLS]
-        shape = (n, self.model_config.n_waypoints, 2)
         scale = self.model_config.output_scale_m
         return self.head_geo(h).reshape(shape) * scale, self.head_temp(h).reshape(shape) * scale
 
@@ -129,6 +138,20 @@ def build_model(model_config: ModelConfig, featurizer_config: FeaturizerConfig, 
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         return StudentModel(model_config, featurizer_config)
+
+
+def trace_for_inference(model: StudentModel) -> torch.jit.ScriptModule:
+    """A batch-1 ``torch.jit.trace`` of ``model`` (eval, no padding trim): the same outputs as the eager
+    model, ~3× faster at batch 1 because the per-module Python overhead is gone. ``jit.trace`` is
+    deprecated in torch 2.x but still the cheapest way to this on CPU (``torch.export`` runs slower
+    than eager here, ``torch.compile`` takes tens of seconds per process); callers fall back to eager."""
+    model = copy.deepcopy(model).eval()
+    model.trim_padding = False
+    example = torch.zeros(1, model.obs_dim)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # TracerWarning on shape asserts, DeprecationWarning of jit
+        with torch.inference_mode():
+            return torch.jit.trace(model, example, check_trace=False)
 
 
 def parameter_count(model: nn.Module) -> int:

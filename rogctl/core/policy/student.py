@@ -24,6 +24,7 @@ from rogctl.core.geometry import pchip_resample, to_world
 from rogctl.core.kinematics import Control
 from rogctl.core.policy.checkpoint import load_checkpoint
 from rogctl.core.policy.featurizer import featurize
+from rogctl.core.policy.model import trace_for_inference
 
 
 class StudentDriver:
@@ -32,13 +33,23 @@ class StudentDriver:
     ``torch_threads``: intra-op threads to use for inference (1 by default: a batch-1 forward of this
     small model is fastest single-threaded, and collection workers each own a core). The setting is
     applied around each forward and the caller's setting is restored afterwards. None leaves torch alone.
+    ``trace``: run a ``torch.jit.trace`` of the model (same outputs, ~3× faster at batch 1; falls back
+    to the eager model if tracing fails).
     """
 
-    def __init__(self, checkpoint: os.PathLike | str, controller: DrivingController | None = None, torch_threads: int | None = 1):
+    def __init__(
+        self,
+        checkpoint: os.PathLike | str,
+        controller: DrivingController | None = None,
+        torch_threads: int | None = 1,
+        trace: bool = True,
+    ):
         self.path = Path(checkpoint)
         self.name = self.path.stem
         self.controller = controller or DrivingController()
         self.torch_threads = torch_threads
+        self.trace = trace
+        self._forward = None  # the traced (or eager) model that ``plan`` calls
         self._model = None
         self._featurizer = None
         self._state: ControllerState | None = None
@@ -47,13 +58,19 @@ class StudentDriver:
     # pickling: ship the path, not the weights (each worker loads its own copy lazily)
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        state["_model"] = state["_featurizer"] = state["_state"] = state["header"] = None
+        state["_model"] = state["_forward"] = state["_featurizer"] = state["_state"] = state["header"] = None
         return state
 
     def load(self) -> None:
         """Load the checkpoint now (CheckpointError on a bad file)."""
         if self._model is None:
             self._model, self._featurizer, _, self.header = load_checkpoint(self.path)
+            self._forward = self._model
+            if self.trace:
+                try:
+                    self._forward = trace_for_inference(self._model)
+                except Exception:  # noqa: BLE001 - tracing is an optimisation; eager gives the same plan
+                    self._forward = self._model
 
     @property
     def featurizer_config(self):
@@ -72,7 +89,7 @@ class StudentDriver:
             torch.set_num_threads(self.torch_threads)
         try:
             with torch.inference_mode():
-                geo, temp = self._model(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))[None])
+                geo, temp = self._forward(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))[None])
         finally:
             if self.torch_threads is not None and previous != self.torch_threads:
                 torch.set_num_threads(previous)
