@@ -601,3 +601,22 @@ TAKEOVERS = register_schema(
         ),
     )
 )
+
+DIAGNOSE = register_schema(
+    Schema(
+        name="diagnose",
+        version=1,
+        fields=pa.schema(
+            [
+                ("route_id", pa.string()),
+                ("event_id", pa.int64()),
+                ("frame", pa.int32()),
+                ("split", pa.string()),  # pre | post (takeover)
+                ("frames_to_event", pa.int32()),  # collision frame − this frame (pre > 0, post ≤ 0)
+                ("collides", pa.bool_()),  # PDM-Lite's plan of this frame overlaps an actor forecast in rollout
+                ("collision_frame", pa.int32()),  # first overlapping rollout frame, −1 if none
+                ("ego_speed", pa.float32()),  # m/s
+            ]
+        ),
+    )
+)

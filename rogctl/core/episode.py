@@ -13,6 +13,7 @@ goes on. A frame belongs to at most one window (first claim wins), so nothing is
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,6 +36,7 @@ class BufferedFrame:
     row_args: dict  # keyword arguments of sample_row, minus the phase/event fields
     controller: str
     visible_ids: frozenset
+    annotation: dict
 
 
 @dataclass
@@ -58,6 +60,7 @@ class TakeoverEvent:
 class EpisodeResult:
     samples: list[dict] = field(default_factory=list)
     events: list[TakeoverEvent] = field(default_factory=list)
+    annotations: list[dict] = field(default_factory=list)
     frames: int = 0
     student_frames: int = 0
 
@@ -71,14 +74,22 @@ def run_episode(
     config: TriggerConfig = TriggerConfig(),
     featurizer: FeaturizerConfig = FeaturizerConfig(),
     max_frames: int = 2400,
+    *,
+    infraction_types: tuple[str, ...] | None = None,
+    restart_trigger: bool = True,
+    frame_hook: Callable[[World, DriverOutput], dict] | None = None,
 ) -> EpisodeResult:
-    """Drive ``world`` with takeovers (``mode`` 'infraction' or 'solvability'; restart is always on)."""
+    """Drive ``world`` with takeovers (``mode`` 'infraction' or 'solvability'; restart is on unless
+    ``restart_trigger`` is False). ``infraction_types`` narrows the infraction trigger (the diagnose
+    study uses collisions only). ``frame_hook(world, expert_out)`` runs on every frame before the step;
+    its dict is kept per sample in ``result.annotations`` (aligned with ``result.samples``)."""
     from rogctl.core.ttc import nuplan_ttc
 
     assert mode in TRIGGER_MODES, mode
     student.reset(world)
     expert.reset(world)
-    infraction, solvability, restart = InfractionTrigger(config), SolvabilityTrigger(config), RestartTrigger(config)
+    infraction = InfractionTrigger(config, infraction_types) if infraction_types else InfractionTrigger(config)
+    solvability, restart = SolvabilityTrigger(config), RestartTrigger(config)
     buffer: deque[BufferedFrame] = deque(maxlen=config.pre_window)  # student frames not yet claimed
     result = EpisodeResult()
     takeover_left, active = 0, None  # frames of expert control still to go, and their event
@@ -91,6 +102,7 @@ def run_episode(
             # The pre-takeover frames: the last student frames, labelled with the expert's counterfactual plans.
             for b in buffer:
                 result.samples.append(sample_row(**b.row_args, phase="pre", trigger=trigger, event_type=outcome, event_id=ev.event_id, frames_to_event=ev.frame - b.frame, actor_id=actor_id, actor_visible=actor_id in b.visible_ids))
+                result.annotations.append(b.annotation)
                 ev.pre_frames += 1
             ev.actor_visible = bool(buffer and actor_id in buffer[-1].visible_ids)
         buffer.clear()
@@ -109,6 +121,7 @@ def run_episode(
         visible_ids = frozenset(actors.ids[in_fov(world.ego_state[:3], actors.boxes)].tolist()) if len(actors) else frozenset()
         row_args = dict(world=world, run_id=run_id, obs=obs, expert=expert_out, controller="student" if student_in_control else "expert", ttc=ttc, student=student_out, frame=world.frame)
         info = expert_out.info
+        annotation = frame_hook(world, expert_out) if frame_hook is not None else {}
         # 3.–4. triggers before the step (student frames only)
         if student_in_control:
             outcome = None
@@ -116,19 +129,20 @@ def run_episode(
                 outcome = solvability.update(bool(info.get("emergency_stop", False)), float(info.get("rttc", np.inf)), info.get("replan_success"))
                 if outcome is not None:
                     open_window("solvability", outcome, int(info.get("actor_id", -1)), pre=False, post=config.post_window)
-            if outcome is None and restart.update(world.ego_state[3], expert_out.target_speed):
+            if outcome is None and restart_trigger and restart.update(world.ego_state[3], expert_out.target_speed):
                 open_window("restart", RestartTrigger.RESTART, -1, pre=False, post=config.restart_post_window)
             student_in_control = takeover_left == 0
         else:
             solvability.update(False, np.inf, None)  # keep the 2-of-4 window aligned with time
         # 5. step with whoever is in control
         if student_in_control:
-            buffer.append(BufferedFrame(world.frame, row_args, "student", visible_ids))
+            buffer.append(BufferedFrame(world.frame, row_args, "student", visible_ids, annotation))
             controls = student_out.controls
             result.student_frames += 1
         else:
             row_args["controller"] = "expert"
             result.samples.append(sample_row(**row_args, phase="post", trigger=active.trigger, event_type=active.outcome, event_id=active.event_id, frames_to_event=active.frame - world.frame))
+            result.annotations.append(annotation)
             active.post_frames += 1
             takeover_left -= 1
             controls = expert_out.controls

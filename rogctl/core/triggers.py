@@ -34,13 +34,14 @@ class TriggerConfig:
 class InfractionTrigger:
     """Fires on a collision, red-light or outside-lanes infraction (the standard CARLA infractions)."""
 
-    def __init__(self, config: TriggerConfig = TriggerConfig()):
+    def __init__(self, config: TriggerConfig = TriggerConfig(), types: tuple[str, ...] = INFRACTION_TRIGGER_TYPES):
         self.config = config
+        self.types = tuple(types)
 
     def update(self, event_types: list[str]) -> str | None:
         """``event_types``: infractions that started this frame. Returns the first triggering one."""
         for t in event_types:
-            if t in INFRACTION_TRIGGER_TYPES:
+            if t in self.types:
                 return t
         return None
 

@@ -54,8 +54,12 @@ def benchmark_routes(benchmark: str, profile: dict) -> list[RouteSpec]:
     cfg = profile["benchmarks"][benchmark]
     base = int(cfg["seed_base"])
     routes: list[RouteSpec] = []
+    # An optional `types` list narrows a benchmark to some scenario types (tiny test profiles); the
+    # seeds stay those of the full list, so a narrowed route is the same route.
+    types = cfg.get("types")
+    chosen_types = [(t, st) for t, st in enumerate(SCENARIO_TYPES.values()) if types is None or st.name in types]
     if benchmark in ("train", "id"):
-        for t, st in enumerate(SCENARIO_TYPES.values()):
+        for t, st in chosen_types:
             for k in range(int(cfg["routes_per_type"])):
                 seed = base + 1000 * t + k
                 routes.append(RouteSpec(f"{benchmark}/{st.name}/{seed}", benchmark, benchmark, st.name, "base", seed, st.ability, "base"))
@@ -66,7 +70,7 @@ def benchmark_routes(benchmark: str, profile: dict) -> list[RouteSpec]:
             routes.append(RouteSpec(f"long/{st.name}/{seed}", "long", "long", st.name, "base", seed, st.ability, "base", int(cfg["events"])))
     else:
         rng = np.random.default_rng(base)
-        for t, st in enumerate(SCENARIO_TYPES.values()):
+        for t, st in chosen_types:
             for k in range(int(cfg["base_routes_per_type"])):
                 seed = base + 1000 * t + k
                 routes.append(RouteSpec(f"ood/base/{st.name}/{seed}", "ood", "base", st.name, "base", seed, st.ability, "base"))

@@ -1,0 +1,78 @@
+"""`rogctl diagnose`: how often PDM-Lite's pre-takeover plans still collide (the paper's diagnostic)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from rogctl.commands._common import ProfileOption, UserError, command_line, console, err_console, load_profile_or_fail, refuse_overwrite
+
+PAPER = {("pre-takeover", 20): 43.18, ("pre-takeover", 40): 29.58, ("post-takeover", 40): 0.47}
+
+
+def diagnose(
+    model: Path = typer.Option(..., "--model", help="The student checkpoint that drives."),
+    window: list[int] = typer.Option(None, "--window", help="Pre-takeover window in frames; repeatable (default 20 and 40)."),
+    post_window: int = typer.Option(40, "--post-window", min=1, max=400, help="Post-takeover frames."),
+    out: Path = typer.Option(Path("data/diagnose.parquet"), "--out", help="Output Parquet (one row per diagnosed frame)."),
+    profile: str = ProfileOption,
+    benchmark: str = typer.Option("train", "--benchmark", help="Routes to drive."),
+    workers: int = typer.Option(None, "--workers", min=1, help="Worker processes (default: all cores)."),
+    max_frames: int = typer.Option(None, "--max-frames", min=1, help="Frame cap per route."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
+) -> None:
+    """Collision-triggered PDM-Lite takeovers; roll out every window frame's plan and count collisions."""
+    from rogctl.core.dataset import ShardStore
+    from rogctl.core.diagnose import DiagnoseConfig, run_diagnose
+    from rogctl.core.parallel import default_workers
+    from rogctl.core.policy.checkpoint import load_checkpoint
+    from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
+    from rogctl.core.sim.scenarios import UnknownName
+    from rogctl.core.sim.world import WorldConfig
+
+    windows = tuple(sorted(set(window or [20, 40])))
+    if any(w <= 0 or w > 400 for w in windows):
+        raise UserError(f"--window {[w for w in windows if w <= 0 or w > 400][0]}: expected 1 … 400 frames")
+    if benchmark not in BENCHMARKS:
+        raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
+    if not model.is_file():
+        raise UserError(f"--model {model}: no such checkpoint file")
+    load_checkpoint(model)
+    prof = load_profile_or_fail(profile)
+    refuse_overwrite(out, force)
+    if force:
+        ShardStore(out).remove()
+    cfg = DiagnoseConfig(out=out, profile=prof, model=model, windows=windows, post_window=post_window, benchmark=benchmark,
+                         workers=workers or default_workers(), max_frames=max_frames or int(prof["collect"]["max_frames"]),
+                         world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])), command=tuple(command_line()))
+    total = len(benchmark_routes(benchmark, prof))
+    with Progress(TextColumn("[bold]diagnose[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[n]} frames"), TimeElapsedColumn(), console=err_console) as bar:
+        task = bar.add_task("routes", total=total, n=0)
+        bar.update(task, advance=len(ShardStore(out).done_routes()))
+        n = [0]
+
+        def on_route(route_id: str, rows: int) -> None:
+            n[0] += rows
+            bar.update(task, advance=1, n=n[0])
+
+        result = run_diagnose(cfg, on_route)
+    if result.failures:
+        for f in result.failures:
+            err_console.print(f"[red]failed[/] {f.key}: {f.error}")
+        raise typer.Exit(1)
+    table = Table(title="PDM-Lite plans under rollout: pre- vs post-takeover collisions")
+    for col in ("Split", "Window", "Samples", "Collision", "Rate", "paper"):
+        table.add_column(col, justify="left" if col == "Split" else "right")
+    for row in result.table.iter_rows(named=True):
+        rate = "–" if row["rate_pct"] is None else f"{row['rate_pct']:.2f} %"
+        paper = PAPER.get((row["split"], row["window"]))
+        table.add_row(row["split"], str(row["window"]), str(row["samples"]), str(row["collision"]), rate, "–" if paper is None else f"{paper:.2f} %")
+    console.print(table)
+    console.print(f"wrote {out}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("diagnose")(diagnose)

@@ -1,0 +1,128 @@
+"""The paper's PDM-Lite diagnostic (Sec. 3.4, App. D.1): is expert supervision at pre-takeover states
+preventive?
+
+The student drives the train routes; PDM-Lite runs in shadow and takes over on a *collision*
+(40 post-takeover frames). For every frame, PDM-Lite's plan of that frame (nominal path, target
+speed) is rolled out with the controller-in-the-loop model (Alg. 1) over the plan horizon and checked
+against the actors' non-reactive forecasts (true boxes, no inflation: a real predicted overlap). The
+table counts, per window W (the last W student frames before each collision) and for the post-takeover
+frames, how many of those plans still collide.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from rogctl.core.dataset import ShardStore, build_provenance
+from rogctl.core.parallel import TaskFailure, run_tasks
+from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world
+from rogctl.core.sim.world import WorldConfig
+from rogctl.core.triggers import TriggerConfig
+
+COLLISIONS = ("collision_vehicle", "collision_static", "collision_pedestrian")
+
+
+def plan_collision(world, expert_out, horizon: int = 50) -> dict:
+    """Roll this frame's PDM-Lite plan out and check it against the actor forecasts."""
+    from rogctl.core.rollout import actor_rollout, ego_rollout, first_collision
+
+    from rogctl.core.geometry import boxes_overlap
+
+    path = expert_out.info["nominal_path"]
+    ego = world.ego_state
+    rollout = ego_rollout(ego, path[None], np.array([expert_out.target_speed]), horizon)
+    actors = world.actors()
+    if len(actors):
+        # An actor the ego already touches is a collision that happened, not one the plan could
+        # prevent: our world lets the ego pass through (no contact physics), so leave it out.
+        actors = actors.select(~boxes_overlap(world.ego_box[None], actors.boxes))
+    actors = actor_rollout(actors, horizon, ego[:2], ego_speed=float(ego[3]), inflate=False)
+    collides, frame, _ = first_collision(rollout, actors, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=False)
+    return {"collides": bool(collides[0]), "collision_frame": int(frame[0]), "ego_speed": float(ego[3])}
+
+
+@dataclass(frozen=True)
+class DiagnoseTask:
+    model: str
+    windows: tuple[int, ...]
+    post_window: int
+    max_frames: int
+    world: WorldConfig
+
+    def __call__(self, spec: RouteSpec) -> dict[str, list[dict]]:
+        from rogctl.core.expert.pdm_lite import PDMLiteExpert
+        from rogctl.core.episode import run_episode
+        from rogctl.core.policy.student import StudentDriver
+
+        student = StudentDriver(self.model)
+        world = build_route_world(spec, self.world)
+        config = TriggerConfig(pre_window=max(self.windows), post_window=self.post_window)
+        result = run_episode(world, student, PDMLiteExpert(), "infraction", "diagnose", config, student.featurizer_config, self.max_frames,
+                             infraction_types=COLLISIONS, restart_trigger=False, frame_hook=plan_collision)
+        rows = [
+            {"route_id": spec.route_id, "event_id": s["event_id"], "frame": s["frame"], "split": s["phase"], "frames_to_event": s["frames_to_event"], **a}
+            for s, a in zip(result.samples, result.annotations)
+        ]
+        return {"diagnose": rows}
+
+
+@dataclass(frozen=True)
+class DiagnoseConfig:
+    out: Path
+    profile: dict
+    model: Path
+    windows: tuple[int, ...] = (20, 40)
+    post_window: int = 40
+    benchmark: str = "train"
+    workers: int = 1
+    max_frames: int = 2400
+    world: WorldConfig = WorldConfig()
+    command: tuple[str, ...] = ()
+
+
+@dataclass
+class DiagnoseResult:
+    out: Path
+    table: pl.DataFrame | None
+    failures: list[TaskFailure]
+
+
+def diagnose_table(df: pl.DataFrame, windows: tuple[int, ...]) -> pl.DataFrame:
+    """Split / Window / Samples / Collision / Rate [%] (the paper's pre/post collision statistics).
+    A pre-takeover frame belongs to window W when it is at most W frames before its collision."""
+    rows = []
+    pre = df.filter(pl.col("split") == "pre")
+    for w in sorted(windows):
+        sel = pre.filter(pl.col("frames_to_event") <= w)
+        rows.append(("pre-takeover", w, sel.height, int(sel["collides"].sum())))
+    post = df.filter(pl.col("split") == "post")
+    post_w = int((-post["frames_to_event"]).max() + 1) if post.height else 0
+    rows.append(("post-takeover", post_w, post.height, int(post["collides"].sum())))
+    return pl.DataFrame(rows, schema=["split", "window", "samples", "collision"], orient="row").with_columns(
+        (100.0 * pl.col("collision") / pl.col("samples")).fill_nan(None).alias("rate_pct")
+    )
+
+
+def run_diagnose(cfg: DiagnoseConfig, on_route: Callable[[str, int], None] | None = None) -> DiagnoseResult:
+    specs = benchmark_routes(cfg.benchmark, cfg.profile)
+    store = ShardStore(cfg.out)
+    todo = [s for s in specs if s.route_id not in store.done_routes()]
+
+    def keep(route_id: str, tables: dict) -> None:
+        store.write_route(route_id, {"diagnose": (tables["diagnose"], "diagnose")})
+        if on_route:
+            on_route(route_id, len(tables["diagnose"]))
+
+    task = DiagnoseTask(str(cfg.model), tuple(cfg.windows), cfg.post_window, cfg.max_frames, cfg.world)
+    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers)
+    if failures:
+        return DiagnoseResult(cfg.out, None, failures)
+    provenance = build_provenance(list(cfg.command), inputs=[Path(cfg.model)], profile=cfg.profile["name"], extra={"windows": list(cfg.windows), "post_window": cfg.post_window})
+    store.assemble("diagnose", "diagnose", provenance, cfg.out, [s.route_id for s in specs])
+    store.remove()
+    return DiagnoseResult(cfg.out, diagnose_table(pl.read_parquet(cfg.out), cfg.windows), [])
