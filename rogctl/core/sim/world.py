@@ -51,6 +51,7 @@ class WorldConfig:
     ego: EgoParams = EGO_PARAMS
     ego_noise: float = 0.0
     background_radius_m: float = 50.0  # vehicles this close define the background speed [m]
+    background_min_speed: float = 0.5  # ... if they move faster than this [m/s]
     completion_tolerance_m: float = 1.0  # the route is complete this close to its end [m]
     progress_max_offset_m: float = 8.0  # route points farther than this laterally are not "passed" [m]
     cull_behind_m: float = 120.0  # background vehicles this far behind the ego are removed [m]
@@ -286,8 +287,10 @@ class World:
             events.append(InfractionEvent(self.frame, "outside_lanes", -1, self._outside_run_m))
             self._outside_run_m = None
         # 4. Background traffic speed (efficiency, min speed) and the log.
-        vehicles = actors.kind == ActorKind.VEHICLE
-        near = vehicles & (np.hypot(*(actors.xy - state[:2]).T) <= self.config.background_radius_m) if len(actors) else np.zeros(0, bool)
+        # Background speed: moving vehicles near the ego (queued, stopped vehicles would make the
+        # efficiency ratio explode; a chunk with no moving traffic is skipped instead).
+        moving = (actors.kind == ActorKind.VEHICLE) & (actors.speed > self.config.background_min_speed)
+        near = moving & (np.hypot(*(actors.xy - state[:2]).T) <= self.config.background_radius_m) if len(actors) else np.zeros(0, bool)
         self.log.state.append(state)
         self.log.controls.append(self.ego.controls.copy())
         self.log.background_speed.append(float(actors.speed[near].mean()) if near.any() else np.nan)
