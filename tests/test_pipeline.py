@@ -1,0 +1,88 @@
+"""A tiny end-to-end run through the CLI: collect → finetune → evaluate → DAgger collect → filter → mix
+→ finetune → evaluate, on the tiny profile (three short routes), checking artifacts and determinism."""
+
+from pathlib import Path
+
+import polars as pl
+import pyarrow.parquet as pq
+import pytest
+
+from rogctl.cli import main
+from rogctl.core.dataset import read_provenance
+
+TINY = str(Path(__file__).parent / "data" / "tiny.toml")
+pytestmark = pytest.mark.e2e
+
+
+def rogctl(*args):
+    try:
+        main([str(a) for a in args])
+    except SystemExit as exc:
+        assert exc.code in (0, None), f"rogctl {' '.join(map(str, args))} exited {exc.code}"
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    d = tmp_path_factory.mktemp("study")
+    rogctl("collect", "--driver", "expert", "--profile", TINY, "--workers", 1, "--out", d / "pretrain.parquet")
+    rogctl("finetune", d / "pretrain.parquet", "--from-scratch", "--profile", TINY, "--seed", 0, "--out", d / "pretrained.pt")
+    rogctl("evaluate", "--driver", d / "pretrained.pt", "--benchmark", "id", "--profile", TINY, "--workers", 1, "--out", d / "eval_pre.parquet")
+    rogctl("collect", "--trigger", "solvability", "--model", d / "pretrained.pt", "--profile", TINY, "--workers", 1, "--out", d / "solv.parquet")
+    rogctl("collect", "--trigger", "infraction", "--model", d / "pretrained.pt", "--profile", TINY, "--workers", 1, "--out", d / "infr.parquet")
+    rogctl("filter", d / "solv.parquet", d / "infr.parquet", "--out", d / "post.parquet")
+    rogctl("mix", d / "post.parquet", "--pretrain", d / "pretrain.parquet", "--ratio", "3:1", "--seed", 0, "--out", d / "mixed.parquet")
+    rogctl("finetune", d / "mixed.parquet", "--init", d / "pretrained.pt", "--epochs", 1, "--out", d / "post.pt")
+    rogctl("evaluate", "--driver", d / "post.pt", "--benchmark", "id", "--profile", TINY, "--workers", 1, "--out", d / "eval_post.parquet")
+    return d
+
+
+def test_pretraining_samples_carry_expert_labels(study):
+    df = pl.read_parquet(study / "pretrain.parquet")
+    assert df.height > 100 and set(df["phase"]) == {"pretrain"}
+    assert df["geo"].list.len().unique().to_list() == [20] and df["temp"].list.len().unique().to_list() == [20]
+    prov = read_provenance(study / "pretrain.parquet")
+    assert prov["profile"] == "tiny" and "rogctl.featurizer" in prov
+
+
+def test_evaluation_scores_every_route(study):
+    routes = pl.read_parquet(study / "eval_pre.parquet")
+    assert routes.height == 2 and set(routes["driver"]) == {"pretrained"}
+    assert ((routes["ds"] >= 0) & (routes["ds"] <= 100)).all()
+    assert (routes["ds"] <= routes["rc"] + 1e-9).all()
+    frames = pl.read_parquet(study / "eval_pre.frames.parquet")
+    assert frames.height == routes["frames"].sum()
+
+
+def test_dagger_collection_has_windows_without_duplicates(study):
+    for name in ("solv", "infr"):
+        df = pl.read_parquet(study / f"{name}.parquet")
+        assert df.select(["route_id", "frame"]).is_duplicated().sum() == 0
+        takeovers = pl.read_parquet(study / f"{name}.takeovers.parquet")
+        if takeovers.height:
+            assert set(df["phase"]) <= {"pre", "post"}
+    infr = pl.read_parquet(study / "infr.parquet")
+    pre = infr.filter(pl.col("phase") == "pre")
+    assert (pre["controller"] == "student").all() and (pre["frames_to_event"] > 0).all()
+
+
+def test_mixed_data_keeps_its_source(study):
+    mixed = pl.read_parquet(study / "mixed.parquet")
+    post = pl.read_parquet(study / "post.parquet")
+    counts = dict(mixed.group_by("source").len().iter_rows())
+    assert counts["post"] == post.height
+    assert counts.get("pretrain", 0) == min(round(post.height / 3), pl.read_parquet(study / "pretrain.parquet").height)
+
+
+def test_same_command_twice_gives_identical_artifacts(study, tmp_path):
+    rogctl("evaluate", "--driver", study / "pretrained.pt", "--benchmark", "id", "--profile", TINY, "--workers", 1, "--out", tmp_path / "again.parquet")
+    a = pl.read_parquet(study / "eval_pre.parquet").drop("wall_s")  # polars: NaN equals NaN
+    b = pl.read_parquet(tmp_path / "again.parquet").drop("wall_s")
+    assert a.equals(b)
+    for sibling in ("frames", "events"):
+        assert pq.read_table(study / f"eval_pre.{sibling}.parquet").equals(pq.read_table(tmp_path / f"again.{sibling}.parquet"))
+
+
+def test_existing_output_is_not_overwritten(study, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "--driver", str(study / "pretrained.pt"), "--benchmark", "id", "--profile", TINY, "--out", str(study / "eval_pre.parquet")])
+    assert exc.value.code == 2 and "--force" in capsys.readouterr().err
