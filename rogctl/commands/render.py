@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from rogctl.commands._common import UserError, console
+from rogctl.commands._common import UserError, console, refuse_overwrite
 
 
 def render(
@@ -15,6 +15,7 @@ def render(
     out: Path = typer.Option(..., "--out", help="Output PNG file."),
     variant: str = typer.Option("base", "--variant", help="Scenario variant."),
     frames: int = typer.Option(0, "--frames", min=0, max=2000, help="Let the traffic run this many frames first (the ego holds its speed)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing picture."),
 ) -> None:
     """Draw lanes, route, the ego with its 110° FoV cone, actors, traffic lights and objects."""
     from rogctl.core.sim.render import render_scene
@@ -22,6 +23,7 @@ def render(
 
     if out.suffix.lower() != ".png":
         raise UserError(f"--out {out}: expected a .png file")
+    refuse_overwrite(out, force)
     world = build_scenario(scenario, seed, variant)
     for _ in range(frames):
         if world.done:
