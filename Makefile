@@ -74,36 +74,40 @@ $(D)/models/pretrained.pt: $(D)/pretrain.parquet
 $(D)/diagnose.parquet: $(D)/models/pretrained.pt
 	rm -f $@ && $(RUN) diagnose --model $< --window 20 --window 40 $(P) $(W) --out $@
 
-# 3. DAgger collection runs: (variant, trigger) → samples. Restart is on in every run.
-$(D)/collect/full_%.parquet: $(D)/models/pretrained.pt
+# 3. DAgger collection runs with the RoG-Expert (DESIGN §1 names); restart is on in every run.
+#    Baseline and ablation runs live under $(D)/variants/<name>/ with the same file names.
+$(D)/collect_%.parquet: $(D)/models/pretrained.pt
 	rm -f $@ && $(RUN) collect --trigger $* --model $< --expert rog $(P) $(W) --out $@
-$(D)/collect/noexp_%.parquet: $(D)/models/pretrained.pt
+$(D)/variants/abl_no_expansion/collect_%.parquet: $(D)/models/pretrained.pt
 	rm -f $@ && $(RUN) collect --trigger $* --model $< --expert rog --no-expansion $(P) $(W) --out $@
-$(D)/collect/nofov_%.parquet: $(D)/models/pretrained.pt
+$(D)/variants/abl_no_fov/collect_%.parquet: $(D)/models/pretrained.pt
 	rm -f $@ && $(RUN) collect --trigger $* --model $< --expert rog --no-fov-alignment $(P) $(W) --out $@
-$(D)/collect/pdm_%.parquet: $(D)/models/pretrained.pt
+$(D)/variants/pdm_dagger/collect_%.parquet: $(D)/models/pretrained.pt
 	rm -f $@ && $(RUN) collect --trigger $* --model $< --expert pdm_lite $(P) $(W) --out $@
 
-# 4. Filter (App. D.6) → post-training data per variant.
-$(D)/post/rog_dagger.parquet: $(D)/collect/full_infraction.parquet $(D)/collect/full_solvability.parquet
+# 4. Filter (App. D.6) → post-training data of each variant.
+$(D)/post.parquet: $(D)/collect_infraction.parquet $(D)/collect_solvability.parquet
 	$(RUN) filter $^ --out $@ --force
-$(D)/post/abl_no_expansion.parquet: $(D)/collect/noexp_infraction.parquet $(D)/collect/noexp_solvability.parquet
+$(D)/variants/abl_no_expansion/post.parquet: $(D)/variants/abl_no_expansion/collect_infraction.parquet $(D)/variants/abl_no_expansion/collect_solvability.parquet
 	$(RUN) filter $^ --out $@ --force
-$(D)/post/abl_no_solvability.parquet: $(D)/collect/full_infraction.parquet
+$(D)/variants/abl_no_solvability/post.parquet: $(D)/collect_infraction.parquet
 	$(RUN) filter $^ --out $@ --force
-$(D)/post/abl_no_fov.parquet: $(D)/collect/nofov_infraction.parquet $(D)/collect/nofov_solvability.parquet
+$(D)/variants/abl_no_fov/post.parquet: $(D)/variants/abl_no_fov/collect_infraction.parquet $(D)/variants/abl_no_fov/collect_solvability.parquet
 	$(RUN) filter $^ --no-observability-filter --out $@ --force
-$(D)/post/pdm_dagger.parquet: $(D)/collect/pdm_infraction.parquet
+$(D)/variants/pdm_dagger/post.parquet: $(D)/variants/pdm_dagger/collect_infraction.parquet
 	$(RUN) filter $^ --out $@ --force
-$(D)/post/post_only.parquet: $(D)/post/rog_dagger.parquet
-	cp $< $@
 
-# 5. Mix 3:1 with pre-training data (post-only keeps only post-takeover samples), finetune.
-$(D)/mixed/post_only.parquet: $(D)/post/post_only.parquet $(D)/pretrain.parquet
-	$(RUN) mix $< --pretrain $(D)/pretrain.parquet --phase post --ratio 3:1 --seed 0 --out $@ --force
-$(D)/mixed/%.parquet: $(D)/post/%.parquet $(D)/pretrain.parquet
+# 5. Mix 3:1 with pre-training data and post-train the pre-trained student. Post-takeover only keeps
+#    only the post-takeover samples of the full method's data.
+$(D)/mixed.parquet: $(D)/post.parquet $(D)/pretrain.parquet
 	$(RUN) mix $< --pretrain $(D)/pretrain.parquet --ratio 3:1 --seed 0 --out $@ --force
-$(D)/models/%.pt: $(D)/mixed/%.parquet $(D)/models/pretrained.pt
+$(D)/variants/post_only/mixed.parquet: $(D)/post.parquet $(D)/pretrain.parquet
+	$(RUN) mix $< --pretrain $(D)/pretrain.parquet --phase post --ratio 3:1 --seed 0 --out $@ --force
+$(D)/variants/%/mixed.parquet: $(D)/variants/%/post.parquet $(D)/pretrain.parquet
+	$(RUN) mix $< --pretrain $(D)/pretrain.parquet --ratio 3:1 --seed 0 --out $@ --force
+$(D)/models/rog_dagger.pt: $(D)/mixed.parquet $(D)/models/pretrained.pt
+	$(RUN) finetune $< --init $(D)/models/pretrained.pt $(P) --seed 0 --out $@ --force
+$(D)/models/%.pt: $(D)/variants/%/mixed.parquet $(D)/models/pretrained.pt
 	$(RUN) finetune $< --init $(D)/models/pretrained.pt $(P) --seed 0 --out $@ --force
 
 # 6. Closed-loop evaluation of every driver on every benchmark.
@@ -118,4 +122,4 @@ endef
 $(foreach s,$(STUDENTS),$(eval $(call EVAL_STUDENT,$(s))))
 
 clean-data:
-	rm -rf $(D)/*.parquet $(D)/*.parts $(D)/eval $(D)/models $(D)/collect $(D)/post $(D)/mixed
+	rm -rf $(D)/*.parquet $(D)/*.parts $(D)/eval $(D)/models $(D)/variants
