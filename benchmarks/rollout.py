@@ -1,0 +1,94 @@
+"""Speed of Alg. 2's candidate evaluation: one batch versus a Python loop over candidates (not a test).
+
+Scene: a 4-lane road, the ego at 15 m/s in lane 2, a crashed car across its lane 18 m ahead (braking
+cannot avoid it) and 30 vehicles within 50 m. RoG runs with the junction target speeds {0.5 v, 0.25 v, 0}
+so that Alg. 2 has its full 3 × 15 candidates + nominal braking = 46 plans × 50 frames × 30 actors.
+
+Reports the batched and looped evaluation times (same inputs, same results asserted), their ratio
+(target ≥ 20×) and the median time of one full RoG replanning step — ``RogExpert.expand``: Local-Shift,
+lane validity, the batched rollout, the collision check and the choice (target ≤ 5 ms).
+
+    python benchmarks/rollout.py
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from rogctl.core.expert import RogConfig, RogExpert
+from rogctl.core.expert.rog import evaluate_candidates, evaluate_candidates_loop
+from rogctl.core.sim import networks
+from rogctl.core.sim.route import RouteLeg
+from rogctl.core.sim.scenarios import SceneBuilder, Variant
+from rogctl.core.sim.world import SceneMeta
+
+START = 100.0  # route start [m]
+N_ACTORS = 30
+
+
+def benchmark_world():
+    net, junction = networks.straight_road(4, 600.0, 4.0, 15.0)
+    b = SceneBuilder(net, junction, 0, Variant())
+    b.static(("a", "b", 2), START + 18.0, 1.0, 4.6, 2.0, label="crashed_car", heading_offset=np.radians(45))
+    rng = np.random.default_rng(0)
+    slots = [(lane, s) for lane in (0, 1, 3) for s in np.arange(-45.0, 46.0, 10.0)] + [(2, -40.0), (2, -25.0), (2, 45.0)]
+    for lane, s in slots[:N_ACTORS - 1]:
+        b.vehicle(("a", "b", lane), START + s + rng.uniform(-1.0, 1.0), float(rng.uniform(12.0, 16.0)), lane_change=False)
+    return b.build([RouteLeg(("a", "b", 2), START, START + 200.0)], 15.0, SceneMeta("bench", "base", 0, "-"))
+
+
+def median_ms(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
+def main() -> dict:
+    world = benchmark_world()
+    expert = RogExpert(fov_alignment=False, rog_config=RogConfig(speed_factors=(0.5, 0.25, 0.0)))
+    expert.reset(world)
+    plan = expert.plan(world)
+    assert plan.emergency_stop, "the benchmark scene must request an emergency stop"
+    cands, _, _ = expert.candidates(world, plan)
+    actors = expert.predicted_actors(plan)
+    args = (plan.ego, cands, expert.config.plan_horizon, expert.state, expert.controller, actors, (world.ego.LENGTH, world.ego.WIDTH))
+
+    batch, loop = evaluate_candidates(*args), evaluate_candidates_loop(*args)
+    np.testing.assert_allclose(batch[0].poses, loop[0].poses, atol=1e-9)
+    for a, b in zip(batch[1:], loop[1:]):
+        np.testing.assert_array_equal(a, b)
+
+    # Interleaved rounds, so a burst of load on the (shared, 2-core) machine hits both sides alike.
+    batched, looped, replanned = [], [], []
+    for _ in range(5):
+        batched.append(median_ms(lambda: evaluate_candidates(*args), 20))
+        looped.append(median_ms(lambda: evaluate_candidates_loop(*args), 2))
+        replanned.append(median_ms(lambda: expert.expand(world, plan), 20))
+    batched_ms, loop_ms, replan_ms = (float(np.median(x)) for x in (batched, looped, replanned))
+    act_ms = median_ms(lambda: (setattr(expert, "_held", None), expert.act(world)), 20)
+    replan = expert.expand(world, plan)
+    return {
+        "candidates": len(cands),
+        "frames": expert.config.plan_horizon,
+        "actors": len(actors),
+        "batched_ms": round(batched_ms, 3),
+        "loop_ms": round(loop_ms, 3),
+        "ratio": round(loop_ms / batched_ms, 1),
+        "replan_step_ms": round(replan_ms, 3),
+        "replan_step_min_ms": round(min(replanned), 3),
+        "rog_act_ms": round(act_ms, 3),
+        "replan_success": replan.success,
+        "offset_m": replan.offset_m,
+        "replan_speed_mps": replan.v_target,
+        "targets": {"ratio": ">= 20", "replan_step_ms": "<= 5"},
+    }
+
+
+if __name__ == "__main__":
+    print(json.dumps(main()))

@@ -1,0 +1,335 @@
+"""RoG-Expert: PDM-Lite + solution-space expansion (paper Alg. 2) + FoV alignment (DESIGN §7).
+
+When PDM-Collision requests an emergency stop (ego faster than 0.4 m/s, target speed below 1e-3),
+:meth:`RogExpert.expand` runs Alg. 2:
+
+1. nominal braking — the Alg. 1 rollout of (nominal path, v_target = 0); collision-free → keep it;
+2. candidates — target speeds {0.5 v, 0.25 v, 0} inside a junction, {0} outside, times lateral offsets
+   d = 0.2 … 3.0 m of ``Local-Shift`` (the nominal path moved sideways around the predicted overlap,
+   away from the responsible actor's direction of motion, with cosine ease-in/out);
+3. lane validity — a shifted path must stay within w_lane/2 + 0.2 m of a lane of the route's road;
+4. one batched rollout of nominal braking and every lane-valid candidate, one collision check
+   against every predicted actor;
+5. the first collision-free candidate in the order (higher target speed, then smaller offset) is the
+   plan; none → nominal braking (replan failure).
+
+FoV alignment: the whole plan (PDM-Lite included) uses only the actors inside the student's field of
+view (:func:`~rogctl.core.sim.fov.in_fov`). Both parts are switchable (``expansion``, ``fov_alignment``);
+with ``expansion=False`` Alg. 2 still runs for the per-frame report but PDM-Lite's plan is driven.
+
+Choices the paper leaves open (:class:`~rogctl.core.expert.config.RogConfig`): the overlap interval
+that Local-Shift works around is PDM-Collision's (Alg. 2 line 1), so nominal braking and every candidate
+go in one batch; the collision-free test uses PDM-Lite's inflated actor forecasts with the true ego box
+and leaves out followers on the route; an actor that hardly moves sideways is avoided on the side away
+from where it stands (both sides are tried when it stands dead ahead); and a replanned path is held
+until its shifted segment is passed, so the manoeuvre is not dropped when the ego slows below the
+emergency speed or the actor leaves the field of view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rogctl.core.control import ControllerState, DrivingController
+from rogctl.core.driver import DriverOutput
+from rogctl.core.expert.config import PDMLiteConfig, RogConfig
+from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, plan_points, temporal_points
+from rogctl.core.geometry import Box, arc_length, interpolate_path, path_headings, project_on_path
+from rogctl.core.kinematics import State
+from rogctl.core.rollout import ActorRollout, EgoRollout, ego_rollout, first_collision, rollout_from_states
+from rogctl.core.sim.fov import in_fov
+from rogctl.core.sim.lanes import lane_coordinates
+from rogctl.core.sim.route import ROUTE_SPACING_M, cosine_ease
+from rogctl.core.ttc import rttc_from_frame
+
+# ------------------------------------------------------------------------------------ Local-Shift
+
+
+def shift_weights(cum: np.ndarray, s_from: float, s_to: float, ease_m: float) -> np.ndarray:
+    """``(P,)`` share of the full offset at each path point: 0 outside [s_from, s_to], 1 inside, with the
+    cosine ease E(u) = (1 − cos πu)/2 over ``ease_m`` at both ends (paper App. D.3)."""
+    return cosine_ease((cum - s_from) / ease_m) * cosine_ease((s_to - cum) / ease_m)
+
+
+def path_normals(path: np.ndarray) -> np.ndarray:
+    """``(P, 2)`` left unit normals of the local path direction."""
+    h = path_headings(path)
+    return np.stack([-np.sin(h), np.cos(h)], axis=-1)
+
+
+def local_shift(path: np.ndarray, weights: np.ndarray, offsets_m: np.ndarray, side: float) -> np.ndarray:
+    """``Local-Shift`` for D offsets at once: ``(D, P, 2)`` = path + side·d·w(s)·n(s) (n = left normal)."""
+    return path[None] + (side * np.asarray(offsets_m))[:, None, None] * (weights[:, None] * path_normals(path))[None]
+
+
+def lane_valid(world, route_i0: int, shifted: np.ndarray, weights: np.ndarray, config: RogConfig) -> np.ndarray:
+    """``(D,)`` bool: every shifted point lies within w_lane/2 + 0.2 m of an admissible lane — a lane of
+    the route's road at that point (or within ±5 m of it along the route), vectorized over candidates ×
+    points with one pass per lane of the few roads involved. Unshifted points are the route itself."""
+    D = shifted.shape[0]
+    moved = np.flatnonzero(weights > 0.0)
+    # Every 5th shifted point (0.5 m on the 0.1 m route) and the last: the shift is smooth at that scale.
+    moved = np.unique(np.r_[moved[:: config.lane_check_every], moved[-1:]])
+    if D == 0 or len(moved) == 0:
+        return np.ones(D, dtype=bool)
+    route = world.route
+    pts = shifted[:, moved].reshape(-1, 2)
+    look = int(round(config.lane_lookaround_m / ROUTE_SPACING_M))
+    ridx = np.clip(route_i0 + moved[None, :] + np.array([-look, 0, look])[:, None], 0, len(route.s) - 1)
+    roads_at = route.road[ridx]  # (3, K)
+    ok = np.zeros(pts.shape[0], dtype=bool)
+    for road_id in np.unique(roads_at):
+        admissible = np.tile((roads_at == road_id).any(0), D)
+        _from, _to = route.roads[int(road_id)]
+        for lane in world.road.network.graph[_from][_to]:
+            s, lat = lane_coordinates(lane, pts)
+            inside = (np.abs(lat) <= lane.width_at(0.0) / 2 + config.lane_margin_m) & (s >= -1.0) & (s <= lane.length + 1.0)
+            ok |= inside & admissible
+    return ok.reshape(D, -1).all(1)
+
+
+# ------------------------------------------------------------------------------ candidate evaluation
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """Alg. 2's plans: row 0 is nominal braking, then candidates by (target speed desc, offset asc).
+
+    paths: ``(G, P, 2)`` distinct paths (0 = nominal) · path_index, v_targets, offsets_m: ``(B,)``."""
+
+    paths: np.ndarray
+    path_index: np.ndarray
+    v_targets: np.ndarray
+    offsets_m: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.path_index)
+
+
+def make_candidates(path: np.ndarray, shifted: np.ndarray, offsets_m: np.ndarray, speeds: list[float]) -> Candidates:
+    """Nominal braking + every (speed, shifted path) pair; ``shifted (D, P, 2)`` with its ``offsets_m (D,)``."""
+    D = len(shifted)
+    paths = np.concatenate([path[None], shifted], 0)
+    path_index = np.concatenate([[0], np.tile(np.arange(1, D + 1), len(speeds))]).astype(np.int64)
+    v_targets = np.concatenate([[0.0], np.repeat(np.asarray(speeds, dtype=np.float64), D)])
+    offsets = np.concatenate([[0.0], np.tile(np.asarray(offsets_m, dtype=np.float64), len(speeds))])
+    return Candidates(paths, path_index, v_targets, offsets)
+
+
+def evaluate_candidates(
+    ego: np.ndarray,
+    candidates: Candidates,
+    horizon: int,
+    controller_state: ControllerState,
+    controller: DrivingController,
+    actors: ActorRollout,
+    ego_size: tuple[float, float],
+    inflate_ego: bool = False,
+):
+    """One batched Alg. 1 rollout of all candidates and one collision check against all predicted actors.
+    Returns ``(rollout, collides (B,), frame (B,), actor (B,))``."""
+    roll = ego_rollout(ego, candidates.paths, candidates.v_targets, horizon, controller_state, controller, path_index=candidates.path_index)
+    collides, frame, actor = first_collision(roll, actors, ego_size[0], ego_size[1], inflate_ego)
+    return roll, collides, frame, actor
+
+
+def evaluate_candidates_loop(ego, candidates: Candidates, horizon, controller_state, controller, actors, ego_size, inflate_ego=False):
+    """:func:`evaluate_candidates` one candidate at a time (the reference for tests and the benchmark)."""
+    rolls, out = [], []
+    for b in range(len(candidates)):
+        path = candidates.paths[candidates.path_index[b]][None]
+        roll = ego_rollout(ego, path, candidates.v_targets[b : b + 1], horizon, controller_state, controller)
+        out.append(first_collision(roll, actors, ego_size[0], ego_size[1], inflate_ego))
+        rolls.append(roll)
+    roll = EgoRollout(
+        np.concatenate([r.poses for r in rolls]), np.concatenate([r.speeds for r in rolls]),
+        np.concatenate([r.controls for r in rolls]), np.asarray(ego, dtype=np.float64),
+    )
+    collides, frame, actor = (np.concatenate([o[i] for o in out]) for i in range(3))
+    return roll, collides, frame, actor
+
+
+# ------------------------------------------------------------------------------------------ expert
+
+
+@dataclass
+class Replan:
+    """Alg. 2's outcome for one frame.
+
+    rttc: R-TTC of nominal braking [s] (∞ if it is collision-free) · success: True / False, None when
+    nominal braking sufficed or there was no responsible actor · path: ``(P, 2)`` chosen path (world) ·
+    v_target, offset_m: chosen target speed and offset · rollout: its Alg. 1 rollout (B = 1) ·
+    braking: the nominal-braking rollout (B = 1) · overlap_frames: PDM-Collision's first/last overlap
+    with the responsible actor · shift_m: the shifted interval (s_from, s_to) on the nominal path ·
+    n_candidates: how many plans were rolled out (nominal braking included).
+    """
+
+    rttc: float
+    success: bool | None
+    path: np.ndarray
+    v_target: float
+    offset_m: float
+    rollout: EgoRollout
+    braking: EgoRollout
+    overlap_frames: tuple[int, int]
+    shift_m: tuple[float, float]
+    side: float
+    n_candidates: int
+
+
+class RogExpert(PDMLiteExpert):
+    """PDM-Lite + Alg. 2 + FoV alignment as a :class:`~rogctl.core.driver.Driver` (``name = "rog"``)."""
+
+    name = "rog"
+
+    def __init__(
+        self,
+        expansion: bool = True,
+        fov_alignment: bool = True,
+        config: PDMLiteConfig = PDMLiteConfig(),
+        rog_config: RogConfig = RogConfig(),
+        controller: DrivingController | None = None,
+    ):
+        super().__init__(config, controller)
+        self.expansion = expansion
+        self.fov_alignment = fov_alignment
+        self.rog_config = rog_config
+
+    def reset(self, world) -> None:
+        super().reset(world)
+        self._held: tuple[np.ndarray, int, float] | None = None  # (path, route index of path[0], s_to)
+
+    def act(self, world) -> DriverOutput:
+        ego = world.ego_state
+        all_actors = world.actors()
+        mask = in_fov(ego[:3], all_actors.boxes) if self.fov_alignment else None
+        # A replanned path is held until its shifted segment is passed (RogConfig.hold_replan), so the
+        # manoeuvre is not abandoned when the ego slows below the emergency speed or the actor leaves
+        # the field of view; a new emergency stop on it replans from the route again.
+        held = None
+        if self.expansion and self.rog_config.hold_replan and getattr(self, "_held", None) is not None:
+            path, i0, s_to = self._held
+            held = self.plan(world, mask, path=(path, i0))
+            if held.emergency_stop or held.s_ego > s_to:
+                held, self._held = None, None
+        plan = held if held is not None else self.plan(world, mask)
+        replan = self.expand(world, plan) if plan.emergency_stop else None
+        path, target, geo, temp = plan.path, plan.target_speed, plan.geo, plan.temp
+        applied = bool(replan is not None and replan.success and self.expansion)
+        if applied:
+            path, target = replan.path, replan.v_target
+            cum = arc_length(path)
+            s_ego = float(project_on_path(path[None], ego[None, :2], cum[None])[0][0])
+            geo = plan_points(path, cum, s_ego, ego[:3], self.config)
+            temp = temporal_points(replan.rollout, 0, ego[:3], self.config)
+            self._held = (path, plan.route_i0, replan.shift_m[1])
+        controls = self.drive(plan.ego, path, target)
+        info = self.info(plan)
+        actor_id = plan.actor_id
+        visible = None
+        if actor_id >= 0:
+            row = np.flatnonzero(all_actors.ids == actor_id)
+            visible = bool(in_fov(ego[:3], all_actors.boxes[row])[0]) if len(row) else False
+        info.update(
+            rttc=replan.rttc if replan is not None else float("inf"),
+            replan_success=replan.success if replan is not None else None,
+            replan_applied=applied,
+            holding=held is not None,
+            offset_m=replan.offset_m if replan is not None and replan.success else 0.0,
+            replan_speed=replan.v_target if replan is not None and replan.success else float(plan.target_speed),
+            actor_visible=visible,
+            chosen_path=path,
+            overlap_frames=plan.overlap_frames,
+            braking_xy=None if replan is None else replan.braking.poses[0, :, :2],
+            chosen_xy=None if replan is None else replan.rollout.poses[0, :, :2],
+        )
+        return DriverOutput(controls, geo, temp, target, info)
+
+    # --- Alg. 2 ----------------------------------------------------------------------------------------
+    def predicted_actors(self, plan: NominalPlan) -> ActorRollout:
+        """The actor forecast candidates are validated against: every considered actor (followers on the
+        route aside, see :class:`RogConfig`) over the plan horizon."""
+        rc = self.rog_config
+        keep = ~plan.where.trailing if rc.ignore_trailing else np.ones(len(plan.actors), dtype=bool)
+        H = self.config.plan_horizon
+        return rollout_from_states(plan.actors.select(keep), plan.states[keep, :H], rc.validate_inflated_actors, plan.near_lane_change, self.config.inflation)
+
+    def candidates(self, world, plan: NominalPlan) -> tuple[Candidates, float, tuple[float, float]]:
+        """Alg. 2's plans for this frame: nominal braking, then every lane-valid ``Local-Shift`` of the
+        nominal path around the predicted overlap with the responsible actor, at each target speed.
+        Returns ``(candidates, side, (s_from, s_to))``; without a responsible actor only nominal braking."""
+        rc = self.rog_config
+        o = plan.actor_index
+        if o < 0:
+            return make_candidates(plan.path, np.zeros((0,) + plan.path.shape), np.zeros(0), []), 0.0, (np.nan, np.nan)
+        length = world.ego.LENGTH
+        s_first, s_last = self._overlap_arc(plan, o, length)
+        half = 0.5 * (length + float(plan.actors.boxes[o, Box.LENGTH]))
+        s_from, s_to = s_first - rc.shift_before_m - half, s_last + rc.shift_after_m + half
+        weights = shift_weights(plan.cum, s_from, s_to, rc.ease_m)
+        offsets = rc.offsets_m
+        side, shifted, valid = self._shift_side(world, plan, o, s_first, weights, offsets)
+        v = float(plan.ego[State.SPEED])
+        speeds = [f * v for f in (rc.junction_speed_factors if world.in_junction else rc.speed_factors)]
+        return make_candidates(plan.path, shifted[valid], offsets[valid], speeds), side, (s_from, s_to)
+
+    def expand(self, world, plan: NominalPlan) -> Replan:
+        """Alg. 2 for this frame's nominal plan (called when PDM-Collision requests an emergency stop)."""
+        cands, side, shift = self.candidates(world, plan)
+        # One batched rollout, one collision check against every predicted actor.
+        roll, collides, frame, _ = evaluate_candidates(
+            plan.ego, cands, self.config.plan_horizon, self.state, self.controller, self.predicted_actors(plan),
+            (world.ego.LENGTH, world.ego.WIDTH), self.rog_config.validate_inflated_ego,
+        )
+        braking = roll.select([0])
+        base = dict(braking=braking, overlap_frames=plan.overlap_frames, shift_m=shift, side=side, n_candidates=len(cands))
+        if not collides[0]:  # nominal braking is collision-free: keep it, no replanning needed
+            return Replan(float("inf"), None, plan.path, 0.0, 0.0, braking, **base)
+        rttc = float(rttc_from_frame(frame[:1])[0])
+        if plan.actor_index < 0:  # nothing to shift away from (a red light, say): braking it is
+            return Replan(rttc, None, plan.path, 0.0, 0.0, braking, **base)
+        free = np.flatnonzero(~collides[1:]) + 1
+        if len(free) == 0:  # replan failure: nominal path with full braking
+            return Replan(rttc, False, plan.path, 0.0, 0.0, braking, **base)
+        b = int(free[0])  # candidates are ordered by (target speed desc, offset asc)
+        chosen = cands.paths[cands.path_index[b]]
+        return Replan(rttc, True, chosen, float(cands.v_targets[b]), float(cands.offsets_m[b]), roll.select([b]), **base)
+
+    def _overlap_arc(self, plan: NominalPlan, o: int, ego_length: float) -> tuple[float, float]:
+        """Arc lengths on the nominal path of the ego at the first and last predicted overlap with actor o
+        (from PDM-Collision's forecast; from the actor's place on the route when the forecast misses it)."""
+        f0, f1 = plan.overlap_frames
+        if f0 >= 0:
+            xy = plan.forecast.poses[0, [f0, f1], :2]
+            s, _, _ = project_on_path(np.broadcast_to(plan.path, (2,) + plan.path.shape), xy, np.broadcast_to(plan.cum, (2, len(plan.cum))))
+            return float(s[0]), float(s[1])
+        s_actor = plan.s_ego + float(plan.where.s_rel[o])
+        half = 0.5 * (ego_length + float(plan.actors.boxes[o, Box.LENGTH]))
+        return s_actor - half, s_actor + half
+
+    def _shift_side(self, world, plan: NominalPlan, o: int, s_first: float, weights: np.ndarray, offsets: np.ndarray):
+        """The side (+1 left, −1 right) away from actor o's direction of motion — away from where it
+        stands when it hardly moves sideways — with the shifted paths and their lane validity."""
+        rc = self.rog_config
+        cum = plan.cum
+        p = interpolate_path(plan.path[None], np.array([[s_first]]), cum[None])[0, 0]
+        i = int(np.clip(np.searchsorted(cum, s_first), 0, len(cum) - 2))
+        d = plan.path[i + 1] - plan.path[i]
+        normal = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9)
+        v_lat = float(plan.actors.velocity[o] @ normal)
+        pos_lat = float((plan.actors.xy[o] - p) @ normal)
+        if abs(v_lat) >= rc.min_lateral_speed_mps:
+            sides = [-np.sign(v_lat)]
+        elif abs(pos_lat) > 0.1:
+            sides = [-np.sign(pos_lat)]
+        else:  # dead ahead and still: the side that leaves more room
+            sides = [1.0, -1.0]
+        best = None
+        for side in sides:
+            shifted = local_shift(plan.path, weights, offsets, side)
+            valid = lane_valid(world, plan.route_i0, shifted, weights, rc)
+            if best is None or valid.sum() > best[2].sum():
+                best = (float(side), shifted, valid)
+        return best

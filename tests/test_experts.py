@@ -1,0 +1,214 @@
+"""PDM-Lite and RoG-Expert on scripted scenes with a known right answer (DESIGN §7, paper Alg. 2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rogctl.core.expert import PDMLiteConfig, PDMLiteExpert, RogExpert, make_expert
+from rogctl.core.expert.pdm_lite import idm_target_speed
+from rogctl.core.expert.rog import evaluate_candidates, evaluate_candidates_loop, lane_valid, local_shift, shift_weights
+from rogctl.core.rollout import first_collision
+from rogctl.core.sim import networks
+from rogctl.core.sim.route import RouteLeg
+from rogctl.core.sim.scenarios import SceneBuilder, Variant, _junction_route
+from rogctl.core.sim.traffic_lights import SignalController, SignalTiming, TrafficLight
+from rogctl.core.sim.world import SceneMeta
+
+META = SceneMeta("test", "base", 0, "-")
+START = 50.0  # route start on the straight road [m]
+
+
+def straight_road(n_lanes=2, limit=15.0):
+    net, junction = networks.straight_road(n_lanes, 600.0, 4.0, limit)
+    return SceneBuilder(net, junction, 0, Variant())
+
+
+def ego_lane_route(length=200.0):
+    return [RouteLeg(("a", "b", 1), START, START + length)]
+
+
+def drive(world, expert, frames):
+    expert.reset(world)
+    outs = []
+    for _ in range(frames):
+        if world.done:
+            break
+        out = expert.act(world)
+        world.step(out.controls)
+        outs.append(out)
+    return outs
+
+
+def angled_obstacle_world(gap_x=18.0, ego_speed=15.0):
+    """A crashed car standing 45° across the ego lane, its centre 1 m left of the lane centre, ``gap_x``
+    ahead; the lane to the right is free. Full braking from 15 m/s needs 22.7 m: too long."""
+    b = straight_road()
+    b.static(("a", "b", 1), START + gap_x, 1.0, 4.6, 2.0, label="crashed_car", heading_offset=np.radians(45))
+    return b.build(ego_lane_route(), ego_speed, META)
+
+
+def test_experts_are_drivers():
+    for name in ("pdm_lite", "rog"):
+        expert = make_expert(name)
+        assert expert.name == name and callable(expert.reset) and callable(expert.act)
+
+
+# ------------------------------------------------------------------------------------------ PDM-Lite
+
+
+def test_idm_target_speed_reads_like_its_equation():
+    cfg = PDMLiteConfig()
+    gaps = np.array([-3.0, 0.0, 2.0, 5.0, 10.0, 20.0, 40.0, 1e4])
+    speeds = idm_target_speed(10.0, 12.0, gaps, np.zeros_like(gaps), cfg.idm_vehicle_s0_m, cfg.idm_vehicle_headway_s, cfg)
+    assert speeds[0] == speeds[1] == 0.0  # overlapping or touching: stop (no numerical blow-up)
+    assert np.all(np.diff(speeds) >= 0.0)  # more room, no lower target
+    assert speeds[-1] == pytest.approx(12.0, abs=0.3)  # free road: the desired speed
+    # following at the same speed at the desired gap s* = s0 + v·T keeps the speed only at v = v_des
+    s_star = cfg.idm_vehicle_s0_m + 10.0 * cfg.idm_vehicle_headway_s
+    assert idm_target_speed(10.0, 10.0, np.array([s_star]), np.array([10.0]), cfg.idm_vehicle_s0_m, cfg.idm_vehicle_headway_s, cfg)[0] < 10.0
+    assert idm_target_speed(5.0, 0.0, np.array([50.0]), np.zeros(1), 4.0, 0.25, cfg)[0] == 0.0
+
+
+def test_pdm_lite_follows_a_free_route_at_the_speed_limit():
+    world = straight_road(limit=15.0).build(ego_lane_route(), 10.0, META)
+    outs = drive(world, PDMLiteExpert(), 100)
+    speeds = np.array(world.log.state)[:, 3]
+    lateral = np.array(world.log.state)[:, 1] - 4.0
+    assert all(o.target_speed == pytest.approx(15.0) for o in outs)
+    assert 14.0 < speeds[-20:].mean() < 15.5 and speeds.max() < 15.0 * 1.1 + 0.2
+    assert np.abs(lateral).max() < 0.05
+    assert world.events == []
+    geo, temp = outs[-1].geo, outs[-1].temp
+    assert geo.shape == temp.shape == (10, 2)
+    np.testing.assert_allclose(geo[:, 0], 2.0 * np.arange(1, 11), atol=0.05)  # ego frame, straight ahead
+    assert np.all(np.diff(temp[:, 0]) > 0) and temp[-1, 0] == pytest.approx(2.5 * speeds[-1], rel=0.1)
+
+
+def test_pdm_lite_stops_behind_a_stopped_vehicle_without_colliding():
+    b = straight_road(limit=12.0)
+    b.static(("a", "b", 1), START + 32.0, 0.0, 4.6, 2.0, label="parked_car")
+    world = b.build(ego_lane_route(), 10.0, META)
+    drive(world, PDMLiteExpert(), 130)
+    assert np.all(np.array(world.log.state)[-30:, 3] < 0.1)  # stands still, no creeping
+    state = world.ego_state
+    car = world.actors()
+    gap = car.xy[0, 0] - state[0] - (car.boxes[0, 2] + world.ego.LENGTH) / 2
+    assert state[3] < 0.1
+    assert 0.5 < gap < 8.0
+    assert not any(e.type.startswith("collision") for e in world.events)
+
+
+def red_light_world():
+    net, junction = networks.intersection(lane_width=4.0, speed_limit=12.0)
+    b = SceneBuilder(net, junction, 0, Variant())
+    lights = []
+    for corner in range(4):
+        lane = net.get_lane((f"o{corner}", f"ir{corner}", 0))
+        lights.append(TrafficLight(100 + corner, (f"o{corner}", f"ir{corner}", 0), lane.length, corner % 2, lane.position(lane.length, 0.0), lane.heading_at(lane.length)))
+    # green 30 s, amber 2 s, all-red 1 s; offset 33 s: the ego's group is red for the first 33 s
+    b.signals.append(SignalController(lights, SignalTiming(green_s=30.0, amber_s=2.0, all_red_s=1.0, offset_s=33.0)))
+    return b.build(_junction_route(net, 0, "straight", 45.0, 40.0), 10.0, META)
+
+
+def test_pdm_lite_stops_at_a_red_light():
+    world = red_light_world()
+    light, distance = world.route_light()
+    assert light is not None and light.state.name == "RED" and distance > 30.0
+    drive(world, PDMLiteExpert(), 180)
+    light, distance = world.route_light()
+    assert world.ego_state[3] < 0.1
+    assert 0.0 < distance < 6.0  # the front waits before the stop line
+    assert not any(e.type == "red_light" for e in world.events)
+
+
+def test_pdm_lite_emergency_brakes_for_an_obstacle_across_the_lane():
+    world = angled_obstacle_world()
+    expert = PDMLiteExpert()
+    expert.reset(world)
+    out = expert.act(world)
+    assert out.info["emergency_stop"] and out.info["hazard"] and out.info["actor_id"] == world.actors().ids[0]
+    assert out.target_speed == 0.0 and out.controls[1] == 1.0
+
+
+# ---------------------------------------------------------------------------------------------- RoG
+
+
+def test_rog_shifts_around_an_obstacle_that_braking_cannot_avoid():
+    world = angled_obstacle_world()
+    expert = RogExpert()
+    expert.reset(world)
+    plan = expert.plan(world)
+    assert plan.emergency_stop
+    replan = expert.expand(world, plan)
+    assert replan.rttc < 1.5  # nominal braking runs into it
+    assert replan.success is True and replan.offset_m > 0.0 and replan.v_target == 0.0
+    assert replan.side == -1.0  # the car stands to the left of the lane centre: shift right
+    collides, _, _ = first_collision(replan.rollout, expert.predicted_actors(plan), world.ego.LENGTH, world.ego.WIDTH, inflate_ego=False)
+    assert not collides[0]
+    out = expert.act(world)
+    assert out.info["replan_success"] is True and out.info["replan_applied"] and out.info["offset_m"] == replan.offset_m
+    assert out.controls[2] < -0.1  # steering right, away from the car
+    assert out.temp[-1, 1] < -1.0  # the temporal plan moves right
+
+
+def test_rog_without_expansion_brakes_and_only_reports():
+    world = angled_obstacle_world()
+    expert = RogExpert(expansion=False)
+    expert.reset(world)
+    out = expert.act(world)
+    assert out.info["emergency_stop"] and out.info["replan_success"] is True and not out.info["replan_applied"]
+    assert out.controls[1] == 1.0 and out.target_speed == 0.0
+    assert abs(out.controls[2]) < 0.05  # keeps the lane
+
+
+def test_rog_drives_around_the_obstacle_where_pdm_lite_hits_it():
+    pdm_world, rog_world = angled_obstacle_world(), angled_obstacle_world()
+    drive(pdm_world, PDMLiteExpert(), 60)
+    drive(rog_world, RogExpert(), 60)
+    assert any(e.type == "collision_static" for e in pdm_world.events)
+    assert rog_world.events == []
+
+
+def test_fov_alignment_ignores_an_actor_behind_the_ego():
+    b = straight_road(limit=15.0)
+    chaser = b.vehicle(("a", "b", 0), START - 8.0, 20.0, target_speed=20.0, lane_change=False)
+    world = b.build(ego_lane_route(), 10.0, META)
+    chaser.action = {"steering": 0.08, "acceleration": 0.0}  # swerving into the ego lane from behind
+    privileged, aligned = RogExpert(fov_alignment=False), RogExpert()
+    privileged.reset(world), aligned.reset(world)
+    seen = privileged.act(world)
+    unseen = aligned.act(world)
+    assert seen.info["emergency_stop"] and seen.info["actor_id"] == chaser.actor_id and seen.info["actor_visible"] is False
+    assert not unseen.info["emergency_stop"] and unseen.info["actor_id"] == -1
+
+
+def test_batched_candidate_evaluation_equals_a_per_candidate_loop():
+    world = angled_obstacle_world()
+    expert = RogExpert()
+    expert.reset(world)
+    plan = expert.plan(world)
+    cands, _, _ = expert.candidates(world, plan)
+    assert len(cands) == 16  # nominal braking + 15 lane-valid offsets (outside a junction: v_target = 0)
+    actors = expert.predicted_actors(plan)
+    args = (plan.ego, cands, 50, expert.state, expert.controller, actors, (world.ego.LENGTH, world.ego.WIDTH))
+    batch = evaluate_candidates(*args)
+    loop = evaluate_candidates_loop(*args)
+    np.testing.assert_allclose(batch[0].poses, loop[0].poses, atol=1e-9)
+    for a, b in zip(batch[1:], loop[1:]):
+        np.testing.assert_array_equal(a, b)
+    assert batch[1][0] and not batch[1].all()  # braking collides, some shift does not
+
+
+def test_lane_validity_rejects_shifts_off_the_road():
+    world = angled_obstacle_world()
+    expert = RogExpert()
+    expert.reset(world)
+    plan = expert.plan(world)
+    weights = shift_weights(plan.cum, 10.0, 30.0, 2.0)
+    offsets = expert.rog_config.offsets_m
+    # the ego lane is the left one of two 4 m lanes: left of it is no road beyond 2.2 m
+    left = lane_valid(world, plan.route_i0, local_shift(plan.path, weights, offsets, +1.0), weights, expert.rog_config)
+    right = lane_valid(world, plan.route_i0, local_shift(plan.path, weights, offsets, -1.0), weights, expert.rog_config)
+    np.testing.assert_array_equal(left, offsets <= 2.2 + 1e-9)
+    assert right.all()
