@@ -84,6 +84,23 @@ def benchmark_routes(benchmark: str, profile: dict) -> list[RouteSpec]:
     return routes
 
 
+def dagger_routes(benchmark: str, profile: dict) -> list[RouteSpec]:
+    """The routes DAgger collection and the diagnostic drive: the benchmark's routes, limited to the
+    first ``collect.dagger_routes_per_type`` of each scenario type when the profile sets it (student
+    runs cost more per route than expert runs, so the quick profile uses fewer of them)."""
+    routes = benchmark_routes(benchmark, profile)
+    limit = profile.get("collect", {}).get("dagger_routes_per_type")
+    if limit is None:
+        return routes
+    seen: dict[str, int] = {}
+    kept = []
+    for r in routes:
+        seen[r.scenario] = seen.get(r.scenario, 0) + 1
+        if seen[r.scenario] <= int(limit):
+            kept.append(r)
+    return kept
+
+
 def build_route_world(spec: RouteSpec, config=None):
     """The World of one benchmark route."""
     from rogctl.core.sim.scenarios import build_scenario
