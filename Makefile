@@ -10,6 +10,7 @@ ROGCTL  := $(BIN)/rogctl
 PROFILE ?= quick
 WORKERS ?= 2
 D       ?= data
+PROF    := $(if $(wildcard $(PROFILE)),$(PROFILE),rogctl/profiles/$(PROFILE).toml)
 RUN      = $(ROGCTL)
 P        = --profile $(PROFILE)
 W        = --workers $(WORKERS)
@@ -65,13 +66,13 @@ figures: setup
 # stopped. Short stages overwrite with --force.
 
 # 1. Pre-training: the expert drives the train routes; the student learns from scratch.
-$(D)/pretrain.parquet: | setup
+$(D)/pretrain.parquet: $(PROF) | setup
 	rm -f $@ && $(RUN) collect --driver expert $(P) $(W) --out $@
 $(D)/models/pretrained.pt: $(D)/pretrain.parquet
 	$(RUN) finetune $< --from-scratch $(P) --out $@ --force
 
 # 2. The PDM-Lite diagnostic (App. D.1).
-$(D)/diagnose.parquet: $(D)/models/pretrained.pt
+$(D)/diagnose.parquet: $(D)/models/pretrained.pt $(PROF)
 	rm -f $@ && $(RUN) diagnose --model $< --window 20 --window 40 $(P) $(W) --out $@
 
 # 3. DAgger collection runs with the RoG-Expert (DESIGN §1 names); restart is on in every run.
@@ -111,12 +112,12 @@ $(D)/models/%.pt: $(D)/variants/%/mixed.parquet $(D)/models/pretrained.pt
 	$(RUN) finetune $< --init $(D)/models/pretrained.pt $(P) --seed 0 --out $@ --force
 
 # 6. Closed-loop evaluation of every driver on every benchmark.
-$(D)/eval/pdm_lite_%.parquet: | setup
+$(D)/eval/pdm_lite_%.parquet: $(PROF) | setup
 	rm -f $@ && $(RUN) evaluate --driver pdm_lite --benchmark $* $(P) $(W) --out $@
-$(D)/eval/rog_%.parquet: | setup
+$(D)/eval/rog_%.parquet: $(PROF) | setup
 	rm -f $@ && $(RUN) evaluate --driver rog --benchmark $* $(P) $(W) --out $@
 define EVAL_STUDENT
-$(D)/eval/$(1)_%.parquet: $(D)/models/$(1).pt
+$(D)/eval/$(1)_%.parquet: $(D)/models/$(1).pt $$(PROF)
 	rm -f $$@ && $$(RUN) evaluate --driver $$< --benchmark $$* $$(P) $$(W) --out $$@
 endef
 $(foreach s,$(STUDENTS),$(eval $(call EVAL_STUDENT,$(s))))
