@@ -17,6 +17,8 @@ W        = --workers $(WORKERS)
 
 .PHONY: setup test demo paper bench tables figures study experts scenes clean-data
 .DELETE_ON_ERROR:
+# Keep every intermediate artifact (models, mixed data): they are results, not scratch files.
+.SECONDARY:
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
