@@ -4,7 +4,6 @@
 from pathlib import Path
 
 import polars as pl
-import pyarrow.parquet as pq
 import pytest
 
 from rogctl.cli import main
@@ -79,7 +78,7 @@ def test_same_command_twice_gives_identical_artifacts(study, tmp_path):
     b = pl.read_parquet(tmp_path / "again.parquet").drop("wall_s")
     assert a.equals(b)
     for sibling in ("frames", "events"):
-        assert pq.read_table(study / f"eval_pre.{sibling}.parquet").equals(pq.read_table(tmp_path / f"again.{sibling}.parquet"))
+        assert pl.read_parquet(study / f"eval_pre.{sibling}.parquet").equals(pl.read_parquet(tmp_path / f"again.{sibling}.parquet"))
 
 
 def test_existing_output_is_not_overwritten(study, capsys):
