@@ -66,8 +66,9 @@ def main(argv: list[str] | None = None) -> None:
         report_user_error(exc)
         sys.exit(2)
     except (Abort, KeyboardInterrupt):
+        result = 130
+    if result == 130:  # typer returns Ctrl-C as exit code 130 in non-standalone mode
         print("rogctl: interrupted; finished routes are kept and a rerun resumes", file=sys.stderr)
-        sys.exit(130)
     if isinstance(result, int) and result:
         sys.exit(result)
 

@@ -60,3 +60,40 @@ def test_lateral_batch_matches_singles():
     for i in range(4):
         s1, _ = lat(ego[i : i + 1], paths[i : i + 1], lat.initial_state(1))
         assert steer[i] == pytest.approx(s1[0])
+
+
+def test_pid_on_float_rows_equals_the_batch():
+    """pid_step is plain arithmetic: a row of Python floats steps exactly like its batch row."""
+    rng = np.random.default_rng(2)
+    state = PIDState.zeros(3, 6)
+    rows = [state.row(i) for i in range(3)]
+    for e in rng.normal(0.0, 1.0, (10, 3)):
+        out, state = pid_step(e, state, 1.0, 0.5, 2.0)
+        for i in range(3):
+            out_i, rows[i] = pid_step(float(e[i]), rows[i], 1.0, 0.5, 2.0)
+            assert out_i == out[i]
+    np.testing.assert_array_equal(state.window, np.array([r.errors for r in rows]))
+
+
+def test_hinted_lateral_step_equals_the_whole_path_search():
+    """The rollout's step (search hint, window, advance) steers exactly like the sim's call."""
+    from rogctl.core.geometry import PathTable
+    from rogctl.core.kinematics import ego_step
+
+    th = np.linspace(0, 1.5, 2000)
+    path = resample_path(np.stack([40 * np.sin(th), 40 * (1 - np.cos(th))], -1), 0.1)
+    lat = LateralController()
+    ego = np.array([[0.0, 0.8, 0.1, 12.0]])
+    s_sim, s_roll = lat.initial_state(1), lat.initial_state(1)
+    table = PathTable(path[None], pad=5, reach_m=lat.max_lookahead_m + 1.0)
+    window = np.arange(-2, 3)
+    hint = table.nearest_vertex_row(ego[0, 0] + 1j * ego[0, 1])
+    for _ in range(60):
+        steer, s_sim = lat(ego, path[None], s_sim)
+        u = np.array([[0.3, 0.0, steer[0]]])
+        nxt = ego_step(ego, u)
+        advance = np.hypot(*(nxt[0, :2] - ego[0, :2]))  # about the distance the ego moves
+        xy = ego[:, 0] + 1j * ego[:, 1]
+        steer_r, s_roll, hint = lat.step(table, xy, ego[:, 2], lat.lookahead_m(ego[:, 3]), s_roll, hint, window, np.array([advance]))
+        assert steer_r[0] == steer[0]
+        ego = nxt

@@ -1,16 +1,14 @@
-"""Alg. 1 rollouts, the actor forecast and the batched collision check (DESIGN §6)."""
+"""Alg. 1 rollouts, the actor forecast and the batched collision check (DESIGN §6). The separating-axis
+test itself is pinned to shapely in ``test_geometry.py``."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import shapely
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from rogctl.core.control import DrivingController
-from rogctl.core.geometry import arc_length, boxes_overlap, box_corners, make_boxes
-from rogctl.core.kinematics import EGO_PARAMS, actor_step, ego_step
+from rogctl.core.geometry import arc_length, boxes_overlap, make_boxes
+from rogctl.core.kinematics import EGO_PARAMS, actor_step, ego_speed_step, ego_step
 from rogctl.core.rollout import (
     ActorRollout,
     EgoRollout,
@@ -21,7 +19,6 @@ from rogctl.core.rollout import (
     ego_rollout,
     first_collision,
     forecast_actor_states,
-    obb_overlap,
 )
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 from rogctl.core.sim.scenarios import build_scenario
@@ -99,6 +96,60 @@ def test_rollout_equals_controller_and_ego_step_on_a_batch(allow_brake):
     roll = ego_rollout(state, paths, v_targets, 50, cs, controller, allow_brake=allow_brake)
     np.testing.assert_allclose(roll.poses, ref[..., :3], atol=1e-9)
     np.testing.assert_allclose(roll.speeds, ref[..., 3], atol=1e-9)
+
+
+def rog_candidates_scene():
+    """benchmarks/rollout.py's scene: ego at 15 m/s, a crashed car across its lane 18 m ahead, 29 cars
+    around; RoG with junction speed factors has 46 candidates, Local-Shifts of up to 3 m."""
+    from rogctl.core.expert import RogConfig, RogExpert
+    from rogctl.core.sim import networks
+    from rogctl.core.sim.route import RouteLeg
+    from rogctl.core.sim.scenarios import SceneBuilder, Variant
+    from rogctl.core.sim.world import SceneMeta
+
+    net, junction = networks.straight_road(4, 600.0, 4.0, 15.0)
+    b = SceneBuilder(net, junction, 0, Variant())
+    b.static(("a", "b", 2), 118.0, 1.0, 4.6, 2.0, label="crashed_car", heading_offset=np.radians(45))
+    rng = np.random.default_rng(0)
+    slots = [(lane, s) for lane in (0, 1, 3) for s in np.arange(-45.0, 46.0, 10.0)] + [(2, -40.0), (2, -25.0), (2, 45.0)]
+    for lane, s in slots[:29]:
+        b.vehicle(("a", "b", lane), 100.0 + s + rng.uniform(-1.0, 1.0), float(rng.uniform(12.0, 16.0)), lane_change=False)
+    world = b.build([RouteLeg(("a", "b", 2), 100.0, 300.0)], 15.0, SceneMeta("bench", "base", 0, "-"))
+    expert = RogExpert(fov_alignment=False, rog_config=RogConfig(speed_factors=(0.5, 0.25, 0.0)))
+    expert.reset(world)
+    plan = expert.plan(world)
+    cands, _, _ = expert.candidates(world, plan)
+    return expert, plan, cands
+
+
+def test_rollout_equals_controller_on_every_rog_candidate():
+    """Off a sharply shifted path the closest point runs ahead faster than the ego moves (15 segments in
+    one frame here); the rollout's search slides after it and matches the controller's global search."""
+    expert, plan, cands = rog_candidates_scene()
+    H = expert.config.plan_horizon
+    paths = cands.paths[cands.path_index]
+    ref = reference_rollout(plan.ego, paths, cands.v_targets, H, expert.state, expert.controller)
+    roll = ego_rollout(plan.ego, cands.paths, cands.v_targets, H, expert.state, expert.controller, path_index=cands.path_index)
+    assert len(cands) == 46 and cands.offsets_m.max() >= 2.5
+    np.testing.assert_allclose(roll.poses, ref[..., :3], atol=1e-9)
+    np.testing.assert_allclose(roll.speeds, ref[..., 3], atol=1e-9)
+
+
+def test_speed_profiles_on_floats_equal_the_array_code():
+    """The rollout steps its distinct speed profiles on Python floats through the same plain-arithmetic
+    controller and speed model the sim runs on arrays: identical numbers, frame by frame."""
+    lon = DrivingController().longitudinal
+    speeds, targets = np.array([0.0, 3.0, 9.0, 14.0, 30.0]), np.array([0.0, 8.0, 9.0, 2.0, 31.0])
+    state = lon.initial_state(5)
+    rows = [state.row(i) for i in range(5)]
+    v, vf = speeds.copy(), speeds.tolist()
+    for _ in range(40):
+        throttle, brake, state = lon(v, targets, state, 1e-3)
+        v, distance = ego_speed_step(v, throttle, brake)
+        for i in range(5):
+            t_i, b_i, rows[i] = lon(vf[i], float(targets[i]), rows[i], 1e-3)
+            vf[i], d_i = ego_speed_step(vf[i], t_i, b_i)
+            assert (t_i, b_i, vf[i], d_i) == (throttle[i], brake[i], v[i], distance[i])
 
 
 def test_batch_of_candidates_equals_single_rollouts():
@@ -225,42 +276,6 @@ def test_forecast_boxes_inflate_as_pdm_lite():
 
 
 # --------------------------------------------------------------------------------- collision check
-
-
-def test_separating_axis_agrees_with_shapely_on_random_boxes():
-    rng = np.random.default_rng(42)
-    n = 4000
-    a = np.column_stack([rng.uniform(-6, 6, (n, 2)), rng.uniform(0.3, 9, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
-    b = np.column_stack([rng.uniform(-6, 6, (n, 2)), rng.uniform(0.3, 9, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
-    ours = boxes_overlap(a, b)
-    polys_a, polys_b = shapely.polygons(box_corners(a)), shapely.polygons(box_corners(b))
-    theirs = shapely.intersects(polys_a, polys_b)
-    assert 0.1 < ours.mean() < 0.9  # both outcomes are well represented
-    np.testing.assert_array_equal(ours, theirs)
-
-
-@settings(max_examples=200, deadline=None)
-@given(
-    st.floats(-8, 8), st.floats(-8, 8), st.floats(0.2, 8), st.floats(0.2, 8), st.floats(-4, 4),
-    st.floats(0.2, 8), st.floats(0.2, 8), st.floats(-4, 4),
-)
-def test_separating_axis_agrees_with_shapely(x, y, la, wa, ya, lb, wb, yb):
-    a, b = np.array([0.0, 0.0, la, wa, ya]), np.array([x, y, lb, wb, yb])
-    pa, pb = shapely.Polygon(box_corners(a)), shapely.Polygon(box_corners(b))
-    if pa.distance(pb) < 1e-7 and not pa.intersects(pb) or 0 < pa.intersection(pb).area < 1e-9:
-        return  # grazing contact: a matter of rounding either way
-    assert bool(boxes_overlap(a, b)) == pa.intersects(pb)
-
-
-def test_closed_form_separating_axes_equal_boxes_overlap():
-    rng = np.random.default_rng(7)
-    B, K = 6, 3000
-    pose = np.column_stack([rng.uniform(-6, 6, (B * K, 2)), rng.uniform(-np.pi, np.pi, B * K)]).reshape(B, K, 3)
-    boxes = np.column_stack([rng.uniform(-6, 6, (K, 2)), rng.uniform(0.3, 9, (K, 2)), rng.uniform(-np.pi, np.pi, K)])
-    ours = obb_overlap(pose, 0.5 * L, 0.5 * W, boxes)
-    ego_boxes = make_boxes(pose[..., :2], pose[..., 2], L, W)
-    np.testing.assert_array_equal(ours, boxes_overlap(ego_boxes, boxes[None]))
-    assert 0.1 < ours.mean() < 0.9
 
 
 def test_collision_table_equals_brute_force_over_every_triple():

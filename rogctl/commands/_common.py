@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.progress import Progress, ProgressColumn
 
 console = Console()
 err_console = Console(stderr=True)
@@ -19,10 +22,12 @@ class UserError(Exception):
 def user_error_types() -> tuple[type[BaseException], ...]:
     """Exceptions that mean "the user asked for something wrong", from every layer."""
     from rogctl.core.dataset import ArtifactError
+    from rogctl.core.driver import UnknownDriver
+    from rogctl.core.parallel import BackendError
     from rogctl.core.sim.scenarios import UnknownName
     from rogctl.profiles import UnknownProfile
 
-    types: list[type[BaseException]] = [UserError, ArtifactError, UnknownName, UnknownProfile]
+    types: list[type[BaseException]] = [UserError, ArtifactError, UnknownName, UnknownProfile, UnknownDriver, BackendError]
     try:
         from rogctl.core.policy.checkpoint import CheckpointError
 
@@ -33,20 +38,85 @@ def user_error_types() -> tuple[type[BaseException], ...]:
 
 
 def report_user_error(exc: BaseException) -> None:
+    from rich.markup import escape
+
     message = " ".join(str(exc).split())  # always one line
-    err_console.print(f"[bold red]rogctl: error:[/] {message}", highlight=False, soft_wrap=True)
+    # escape: a message is plain text; "[ray]" or a "[0, 1]" list is not rich markup
+    err_console.print(f"[bold red]rogctl: error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+
+
+#: Profile keys the commands read unconditionally (optional ones, e.g. collect.dagger_routes_per_type,
+#: have defaults where they are read).
+PROFILE_KEYS = {
+    "collect": ("max_frames", "pretrain_every"),
+    "finetune": ("pretrain_epochs", "pretrain_lr", "pretrain_batch"),
+    "world": ("ego_noise",),
+}
 
 
 def load_profile_or_fail(name: str) -> dict:
+    """The profile, or a UserError when its TOML is broken or it lacks a key a command reads (a
+    KeyError deep inside a stage would be a traceback)."""
+    import tomllib
+
     from rogctl.profiles import load_profile
 
-    return load_profile(name)
+    try:
+        prof = load_profile(name)
+    except tomllib.TOMLDecodeError as err:
+        raise UserError(f"{name}: not a valid TOML profile ({err})") from None
+    missing = [key for key in ("name", "benchmarks") if key not in prof]
+    for table, keys in PROFILE_KEYS.items():
+        given = prof.get(table)
+        missing += [f"{table}.{key}" for key in keys if not isinstance(given, dict) or key not in given]
+    if missing:
+        raise UserError(f"{name}: profile lacks {', '.join(missing)} (see rogctl/profiles/quick.toml)")
+    return prof
+
+
+def refuse_nonfinite_features(df, source: str) -> None:
+    """Refuse ``samples`` rows with NaN/inf in ``obs``, ``geo`` or ``temp`` where they enter a stage,
+    before they reach a training set."""
+    import polars as pl
+
+    if df.height == 0:
+        return
+    bad = df.select(pl.sum_horizontal(*[pl.col(c).list.eval(~pl.element().is_finite()).list.any().fill_null(False) for c in ("obs", "geo", "temp")]) > 0).to_series().sum()
+    if bad:
+        raise UserError(f"{source}: {bad} of {df.height} samples have NaN/inf features or labels; fix the collection that wrote them")
 
 
 def refuse_overwrite(path: Path, force: bool, option: str = "--out") -> None:
     """Nothing a user produced is silently overwritten: an existing output needs ``--force``."""
     if path.exists() and not force:
         raise UserError(f"{path} exists; pass --force to overwrite it (or choose another {option})")
+
+
+def print_failed_routes(failures) -> None:
+    """The table of routes whose task raised (``parallel.TaskFailure``s); a rerun retries only these."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=f"{len(failures)} route(s) failed (rerun to retry only these)")
+    table.add_column("route")
+    table.add_column("error")
+    for f in failures:
+        table.add_row(escape(f.key), escape(f.error))
+    err_console.print(table)
+
+
+BackendOption = typer.Option("local", "--backend", help="local (process pool of --workers) or ray (needs the rogctl[ray] extra).")
+AddressOption = typer.Option(None, "--address", help="Ray cluster address for --backend ray (default: start a local Ray instance of --workers CPUs).")
+
+
+@contextmanager
+def progress_bar(*columns: str | ProgressColumn) -> Iterator[Progress]:
+    """A rich progress bar on stderr that stays when the stage finishes and vanishes when it raises,
+    so that a refused run prints only its one-line error."""
+    bar = Progress(*columns, console=err_console, transient=True)
+    with bar:
+        yield bar
+        bar.live.transient = False
 
 
 def command_line() -> list[str]:

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from rogctl.commands._common import ProfileOption, UserError, command_line, console, err_console, load_profile_or_fail, refuse_overwrite
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, progress_bar, print_failed_routes, refuse_overwrite
 
 
 def collect(
@@ -25,15 +25,17 @@ def collect(
     benchmark: str = typer.Option("train", "--benchmark", help="Routes to collect on (the train benchmark)."),
     every: int = typer.Option(None, "--every", min=1, help="Keep every k-th frame (default: the profile's pretrain_every)."),
     workers: int = typer.Option(None, "--workers", min=1, help="Worker processes (default: all cores)."),
+    backend: str = BackendOption,
+    address: str = AddressOption,
     max_frames: int = typer.Option(None, "--max-frames", min=1, help="Frame cap per route (default: the profile's)."),
-    seed: int = typer.Option(0, "--seed", help="Recorded seed (scenes are seeded by their routes)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Recorded seed (scenes are seeded by their routes)."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
 ) -> None:
     """Collect labelled samples on the train routes: pre-training (--driver expert) or DAgger (--trigger)."""
     from rogctl.core.collect import CollectConfig, DaggerConfig, run_collect_dagger, run_collect_expert
     from rogctl.core.dataset import ShardStore
     from rogctl.core.driver import EXPERT_DRIVERS
-    from rogctl.core.parallel import default_workers
+    from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
     from rogctl.core.sim.scenarios import UnknownName
     from rogctl.core.sim.world import WorldConfig
@@ -55,12 +57,13 @@ def collect(
         raise UserError(f"unknown --expert '{expert}'; valid: {', '.join(EXPERT_DRIVERS)}")
     if benchmark not in BENCHMARKS:
         raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
+    check_backend(backend, address)
     prof = load_profile_or_fail(profile)
     refuse_overwrite(out, force)
     if force:
         ShardStore(out).remove()
     common = dict(
-        out=out, profile=prof, expert=expert, benchmark=benchmark, workers=workers or default_workers(),
+        out=out, profile=prof, expert=expert, benchmark=benchmark, workers=workers or default_workers(), backend=backend, address=address,
         max_frames=max_frames or int(prof["collect"]["max_frames"]), world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])),
         command=tuple(command_line()), seed=seed,
     )
@@ -75,8 +78,10 @@ def collect(
         options = {"expansion": not no_expansion, "fov_alignment": not no_fov_alignment} if expert == "rog" else {}
         cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(pre_window=pre_window, post_window=post_window), **common)
         run, label = run_collect_dagger, f"{trigger} takeovers, {model.stem} + {expert}"
-    total = len(benchmark_routes(benchmark, prof))
-    with Progress(TextColumn("[bold]collect[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[n]} samples"), TimeElapsedColumn(), console=err_console) as bar:
+    from rogctl.core.sim.benchmarks import dagger_routes
+
+    total = len(benchmark_routes(benchmark, prof) if trigger is None else dagger_routes(benchmark, prof))
+    with progress_bar(TextColumn("[bold]collect[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[n]} samples"), TimeElapsedColumn()) as bar:
         task = bar.add_task(label, total=total, n=0)
         bar.update(task, advance=len(ShardStore(out).done_routes()))
         n = [0]
@@ -87,12 +92,7 @@ def collect(
 
         result = run(cfg, on_route)
     if result.failures:
-        table = Table(title=f"{len(result.failures)} route(s) failed (rerun to retry only these)")
-        table.add_column("route")
-        table.add_column("error")
-        for f in result.failures:
-            table.add_row(f.key, f.error)
-        err_console.print(table)
+        print_failed_routes(result.failures)
         raise typer.Exit(1)
     if trigger is None:
         table = Table(title=f"pre-training samples ({expert}, every {cfg.every} frames)")

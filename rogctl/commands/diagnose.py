@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from rogctl.commands._common import ProfileOption, UserError, command_line, console, err_console, load_profile_or_fail, refuse_overwrite
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, progress_bar, print_failed_routes, refuse_overwrite
 
 PAPER = {("pre-takeover", 20): 43.18, ("pre-takeover", 40): 29.58, ("post-takeover", 40): 0.47}
 
@@ -21,13 +21,15 @@ def diagnose(
     profile: str = ProfileOption,
     benchmark: str = typer.Option("train", "--benchmark", help="Routes to drive."),
     workers: int = typer.Option(None, "--workers", min=1, help="Worker processes (default: all cores)."),
+    backend: str = BackendOption,
+    address: str = AddressOption,
     max_frames: int = typer.Option(None, "--max-frames", min=1, help="Frame cap per route."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
 ) -> None:
     """Collision-triggered PDM-Lite takeovers; roll out every window frame's plan and count collisions."""
     from rogctl.core.dataset import ShardStore
     from rogctl.core.diagnose import DiagnoseConfig, run_diagnose
-    from rogctl.core.parallel import default_workers
+    from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.policy.checkpoint import load_checkpoint
     from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
     from rogctl.core.sim.scenarios import UnknownName
@@ -41,15 +43,18 @@ def diagnose(
     if not model.is_file():
         raise UserError(f"--model {model}: no such checkpoint file")
     load_checkpoint(model)
+    check_backend(backend, address)
     prof = load_profile_or_fail(profile)
     refuse_overwrite(out, force)
     if force:
         ShardStore(out).remove()
     cfg = DiagnoseConfig(out=out, profile=prof, model=model, windows=windows, post_window=post_window, benchmark=benchmark,
-                         workers=workers or default_workers(), max_frames=max_frames or int(prof["collect"]["max_frames"]),
+                         workers=workers or default_workers(), backend=backend, address=address, max_frames=max_frames or int(prof["collect"]["max_frames"]),
                          world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])), command=tuple(command_line()))
-    total = len(benchmark_routes(benchmark, prof))
-    with Progress(TextColumn("[bold]diagnose[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[n]} frames"), TimeElapsedColumn(), console=err_console) as bar:
+    from rogctl.core.sim.benchmarks import dagger_routes
+
+    total = len(dagger_routes(benchmark, prof))
+    with progress_bar(TextColumn("[bold]diagnose[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[n]} frames"), TimeElapsedColumn()) as bar:
         task = bar.add_task("routes", total=total, n=0)
         bar.update(task, advance=len(ShardStore(out).done_routes()))
         n = [0]
@@ -60,8 +65,7 @@ def diagnose(
 
         result = run_diagnose(cfg, on_route)
     if result.failures:
-        for f in result.failures:
-            err_console.print(f"[red]failed[/] {f.key}: {f.error}")
+        print_failed_routes(result.failures)
         raise typer.Exit(1)
     table = Table(title="PDM-Lite plans under rollout: pre- vs post-takeover collisions")
     for col in ("Split", "Window", "Samples", "Collision", "Rate", "paper"):

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from rogctl.commands._common import ProfileOption, UserError, command_line, console, err_console, load_profile_or_fail, refuse_overwrite
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, progress_bar, print_failed_routes, refuse_overwrite
 
 
 def evaluate(
@@ -17,16 +17,18 @@ def evaluate(
     profile: str = ProfileOption,
     out: Path = typer.Option(None, "--out", help="Output Parquet (default data/eval/<driver>_<benchmark>.parquet)."),
     workers: int = typer.Option(None, "--workers", min=1, help="Worker processes (default: all cores)."),
-    max_frames: int = typer.Option(None, "--max-frames", min=1, help="Frame cap per route (default: the profile's)."),
+    backend: str = BackendOption,
+    address: str = AddressOption,
+    max_frames: int = typer.Option(None, "--max-frames", min=1, help="Frame cap per route (default: none; the route's time budget ends it, as on the leaderboard)."),
     no_expansion: bool = typer.Option(False, "--no-expansion", help="RoG expert without solution-space expansion."),
     no_fov_alignment: bool = typer.Option(False, "--no-fov-alignment", help="RoG expert planning with privileged (all) actors."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap CIs."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Seed of the bootstrap CIs."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
 ) -> None:
     """Drive every route of a benchmark and score it with the leaderboard's rules."""
     from rogctl.core.driver import driver_name, make_driver
     from rogctl.core.evaluate import EvalConfig, run_evaluate, summarize_routes
-    from rogctl.core.parallel import default_workers
+    from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
     from rogctl.core.sim.scenarios import UnknownName
     from rogctl.core.sim.world import WorldConfig
@@ -40,6 +42,11 @@ def evaluate(
             raise UserError("--no-expansion / --no-fov-alignment apply to --driver rog only")
         expert_options = {"expansion": not no_expansion, "fov_alignment": not no_fov_alignment}
     make_driver(driver, **expert_options)  # fail fast on a bad name or checkpoint, before any work
+    if driver.endswith(".pt"):
+        from rogctl.core.policy.checkpoint import load_checkpoint
+
+        load_checkpoint(Path(driver))  # the student loads lazily in the workers: check the file here
+    check_backend(backend, address)
     out = out or Path("data/eval") / f"{driver_name(driver)}_{benchmark}.parquet"
     refuse_overwrite(out, force)
     if force:
@@ -52,7 +59,9 @@ def evaluate(
         out=out,
         profile=prof,
         workers=workers or default_workers(),
-        max_frames=max_frames or int(prof["collect"]["max_frames"]),
+        backend=backend,
+        address=address,
+        max_frames=max_frames or 10**9,
         world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])),
         expert_options=expert_options,
         command=tuple(command_line()),
@@ -60,7 +69,7 @@ def evaluate(
     )
     total = len(benchmark_routes(benchmark, prof))
     ds_so_far: list[float] = []
-    with Progress(TextColumn("[bold]evaluate[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("DS so far {task.fields[ds]}"), TimeElapsedColumn(), console=err_console) as bar:
+    with progress_bar(TextColumn("[bold]evaluate[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("DS so far {task.fields[ds]}"), TimeElapsedColumn()) as bar:
         task = bar.add_task(f"{driver_name(driver)} on {benchmark}", total=total, ds="–")
 
         def on_route(route_id: str, row: dict) -> None:
@@ -72,12 +81,7 @@ def evaluate(
         bar.update(task, advance=len(ShardStore(out).done_routes()))
         result = run_evaluate(cfg, on_route)
     if result.failures:
-        table = Table(title=f"{len(result.failures)} route(s) failed (rerun to retry only these)")
-        table.add_column("route")
-        table.add_column("error")
-        for f in result.failures:
-            table.add_row(f.key, f.error)
-        err_console.print(table)
+        print_failed_routes(result.failures)
         raise typer.Exit(1)
     _print_summary(driver_name(driver), benchmark, result.routes, summarize_routes(result.routes, seed), out)
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from rogctl.commands._common import UserError, command_line, console, refuse_overwrite
+from rogctl.commands._common import UserError, command_line, console, refuse_nonfinite_features, refuse_overwrite
 
 
 def filter_cmd(
@@ -24,6 +24,7 @@ def filter_cmd(
     df, featurizer = read_samples(inputs)
     if df.height == 0:
         raise UserError(f"{', '.join(map(str, inputs))}: no samples to filter")
+    refuse_nonfinite_features(df, ", ".join(map(str, inputs)))
     kept, report = apply_filters(df, observability=not no_observability_filter)
     table = Table(title=f"filter: {report.rows_in} samples in")
     table.add_column("rule (in order)")

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from rogctl.commands._common import ProfileOption, UserError, command_line, console, err_console, load_profile_or_fail, refuse_overwrite
+from rogctl.commands._common import ProfileOption, UserError, command_line, console, load_profile_or_fail, progress_bar, refuse_overwrite
 
 
 def finetune(
@@ -19,7 +19,7 @@ def finetune(
     epochs: int = typer.Option(None, "--epochs", min=1, help="Epochs (default: 5, or the profile's for --from-scratch)."),
     batch_size: int = typer.Option(None, "--batch-size", min=1, help="Batch (default: 24, or the profile's)."),
     lr: float = typer.Option(None, "--lr", min=1e-9, help="Learning rate (default: 1e-5, or the profile's)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of initialisation, shuffling and the validation split."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Seed of initialisation, shuffling and the validation split."),
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="Stop after this many steps."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing checkpoint."),
 ) -> None:
@@ -41,7 +41,7 @@ def finetune(
         seed=seed, max_steps=max_steps, schedule="cosine" if from_scratch else "constant",
         command=command_line(), profile=prof["name"],
     )
-    with Progress(TextColumn("[bold]finetune[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn(), console=err_console) as bar:
+    with progress_bar(TextColumn("[bold]finetune[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn()) as bar:
         task = bar.add_task("steps", total=None, loss="–")
         try:
             result = run_finetune(cfg, progress=lambda step, loss: bar.update(task, completed=step, loss=f"{loss:.3f}"), on_start=lambda total: bar.update(task, total=total))

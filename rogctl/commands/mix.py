@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from rogctl.commands._common import UserError, command_line, console, refuse_overwrite
+from rogctl.commands._common import UserError, command_line, console, refuse_nonfinite_features, refuse_overwrite
 
 
 def mix_cmd(
@@ -15,7 +15,7 @@ def mix_cmd(
     ratio: str = typer.Option("3:1", "--ratio", help="post : pretrain."),
     post_only: bool = typer.Option(False, "--post-only", help="No pre-training samples at all."),
     phase: list[str] = typer.Option(None, "--phase", help="Keep only these phases of the post data (pre, post); repeatable."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the pre-training subsample."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Seed of the pre-training subsample."),
     out: Path = typer.Option(..., "--out", help="Output samples Parquet."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
@@ -34,10 +34,12 @@ def mix_cmd(
         raise UserError(f"--phase {bad[0]}: expected pre or post")
     refuse_overwrite(out, force)
     post_df, featurizer = read_samples([post])
+    refuse_nonfinite_features(post_df, str(post))
     inputs = [post]
     pre_df = None
     if pretrain is not None:
         pre_df, pre_feat = read_samples([pretrain])
+        refuse_nonfinite_features(pre_df, str(pretrain))
         if pre_feat.signature() != featurizer.signature():
             raise UserError(f"{pretrain}: featurizer {pre_feat.signature()} differs from {post}'s {featurizer.signature()}")
         inputs.append(pretrain)

@@ -11,7 +11,7 @@ from rogctl.commands._common import UserError, console, refuse_overwrite
 
 def render(
     scenario: str = typer.Option(..., "--scenario", help="Scenario type (see `rogctl scenarios`)."),
-    seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Scene seed."),
     out: Path = typer.Option(..., "--out", help="Output PNG file."),
     variant: str = typer.Option("base", "--variant", help="Scenario variant."),
     frames: int = typer.Option(0, "--frames", min=0, max=2000, help="Let the traffic run this many frames first (the ego holds its speed)."),

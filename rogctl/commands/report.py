@@ -26,7 +26,7 @@ def report(
 
     if not data.is_dir():
         raise UserError(f"--data {data}: no such directory")
-    everything = not (tables or figures or table or event)  # a bare `rogctl report` makes everything
+    everything = not (tables or figures or table or event is not None)  # a bare `rogctl report` makes everything
     cfg = ReportConfig(data=data, out=out, tables=tables or everything, figures=figures or everything, names=tuple(table or ()),
                        event=event, seed=seed, command=_resolved_command(tables, figures, table, event, data, out, seed))
     try:

@@ -17,7 +17,7 @@ from rogctl.core.dataset import ShardStore, build_provenance
 from rogctl.core.driver import DriverOutput, make_driver
 from rogctl.core.parallel import TaskFailure, run_tasks
 from rogctl.core.policy.featurizer import FeaturizerConfig, featurize, featurizer_metadata
-from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world
+from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world, dagger_routes
 from rogctl.core.sim.world import World, WorldConfig
 
 NAN = float("nan")
@@ -112,6 +112,8 @@ class CollectConfig:
     benchmark: str = "train"
     every: int = 1
     workers: int = 1
+    backend: str = "local"  # local | ray (DESIGN §12)
+    address: str | None = None  # Ray cluster address; None starts a local Ray instance
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
     featurizer: FeaturizerConfig = FeaturizerConfig()
@@ -141,7 +143,7 @@ def run_collect_expert(cfg: CollectConfig, on_route: Callable[[str, int], None] 
             on_route(route_id, len(tables["samples"]))
 
     task = PretrainTask(cfg.expert, cfg.every, cfg.max_frames, cfg.world, cfg.featurizer, run_id)
-    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers)
+    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers, backend=cfg.backend, address=cfg.address)
     if failures:
         return CollectResult(cfg.out, 0, failures, {})
     provenance = build_provenance(list(cfg.command), seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"expert": cfg.expert, "every": cfg.every, **featurizer_metadata(cfg.featurizer)})
@@ -185,7 +187,7 @@ def run_collect_dagger(cfg: "DaggerConfig", on_route: Callable[[str, int], None]
     from rogctl.core.dataset import sibling_path
     from rogctl.core.policy.checkpoint import read_header
 
-    specs = benchmark_routes(cfg.benchmark, cfg.profile)
+    specs = dagger_routes(cfg.benchmark, cfg.profile)
     store = ShardStore(cfg.out)
     done = store.done_routes()
     todo = [s for s in specs if s.route_id not in done]
@@ -197,15 +199,16 @@ def run_collect_dagger(cfg: "DaggerConfig", on_route: Callable[[str, int], None]
             on_route(route_id, len(tables["samples"]))
 
     task = DaggerTask(str(cfg.model), cfg.mode, cfg.expert, dict(cfg.expert_options), cfg.max_frames, cfg.world, cfg.triggers, run_id)
-    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers)
+    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers, backend=cfg.backend, address=cfg.address)
     if failures:
         return CollectResult(cfg.out, 0, failures, {})
     header, _ = read_header(cfg.model)
     featurizer = FeaturizerConfig.from_dict(header["featurizer"])
     provenance = build_provenance(list(cfg.command), inputs=[Path(cfg.model)], seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"mode": cfg.mode, "expert": cfg.expert, "expert_options": cfg.expert_options, "triggers": vars(cfg.triggers), **featurizer_metadata(featurizer)})
     order = [s.route_id for s in specs]
-    store.assemble("samples", "samples", provenance, cfg.out, order)
+    # the main file last: once it exists the artifact is whole (a run killed in between resumes)
     store.assemble("takeovers", "takeovers", provenance, sibling_path(cfg.out, "takeovers"), order)
+    store.assemble("samples", "samples", provenance, cfg.out, order)
     store.remove()
     import polars as pl
 
@@ -224,6 +227,8 @@ class DaggerConfig:
     expert_options: dict = None
     benchmark: str = "train"
     workers: int = 1
+    backend: str = "local"  # local | ray (DESIGN §12)
+    address: str | None = None  # Ray cluster address; None starts a local Ray instance
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
     triggers: object = None

@@ -2,47 +2,67 @@
 
 PID state is explicit: a :class:`PIDState` holds one error window per batch row, is passed in and a
 new one is returned. One controller object therefore drives the sim's single ego (batch 1) and a batch
-of B rollout candidates with the same code.
+of B rollout candidates with the same code: :meth:`DrivingController.controls` for the sim, and the
+per-frame pieces it is made of for ``rollout.ego_rollout`` — :meth:`LateralController.step` on paths
+tabulated once (:class:`~rogctl.core.geometry.PathTable`), with a search hint, and
+:meth:`LongitudinalController.__call__`. The longitudinal half (with :func:`pid_step`) is plain
+arithmetic, so it runs on arrays and, for a rollout's few distinct speed profiles, on Python floats.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from rogctl.core.geometry import arc_length, interpolate_path, project_on_path
-from rogctl.core.kinematics import State
+from rogctl.core.geometry import PathTable
+from rogctl.core.kinematics import State, clamp
 
 
-@dataclass(frozen=True)
-class PIDState:
-    """Error windows of a batch of PID controllers: ``window (B, W)`` newest last, ``count (B,)`` filled."""
+class PIDState(NamedTuple):
+    """Error windows of a batch of B PID controllers.
 
-    window: np.ndarray
-    count: np.ndarray
+    ``errors``: the window, W arrays ``(B,)`` oldest first (a tuple: shifting an error in copies nothing);
+    ``total (B,)``: their sum; ``count``: errors seen (at most W), one number for the batch, whose rows
+    step together (a batch comes from :meth:`zeros` or :meth:`take` and only :func:`pid_step` advances
+    it). Entries older than ``count`` are zero.
+    """
+
+    errors: tuple[np.ndarray, ...]
+    total: np.ndarray
+    count: int
 
     @classmethod
     def zeros(cls, batch: int, size: int) -> "PIDState":
-        return cls(np.zeros((batch, size)), np.zeros(batch, dtype=np.int64))
+        zero = np.zeros(batch)
+        return cls((zero,) * size, zero, 0)
+
+    @property
+    def window(self) -> np.ndarray:
+        """``(B, W)`` the window, newest last."""
+        return np.stack(self.errors, axis=1)
 
     def take(self, rows: np.ndarray) -> "PIDState":
         """Rows ``rows`` of the batch (e.g. ``np.zeros(B, int)`` replicates row 0 for B candidates)."""
-        return PIDState(self.window[rows].copy(), self.count[rows].copy())
+        return PIDState(tuple(e[rows] for e in self.errors), self.total[rows], self.count)
+
+    def row(self, i: int) -> "PIDState":
+        """Row ``i`` as Python floats (:func:`pid_step` is plain arithmetic and runs on those too)."""
+        return PIDState(tuple(float(e[i]) for e in self.errors), float(self.total[i]), self.count)
 
 
 def pid_step(error: np.ndarray, state: PIDState, kp: float, ki: float, kd: float):
     """One step of the windowed PID of PDM-Lite/SimLingo: integral = window mean, derivative = last
-    difference, both zero until two errors are in the window. Returns ``(output (B,), new_state)``."""
-    size = state.window.shape[1]
-    window = np.concatenate([state.window[:, 1:], error[:, None]], axis=1)
-    count = np.minimum(state.count + 1, size)
-    filled = np.arange(size)[None, :] >= size - count[:, None]
-    integral = (window * filled).sum(1) / np.maximum(count, 1)
-    derivative = window[:, -1] - window[:, -2]
-    active = count >= 2
-    out = kp * error + np.where(active, ki * integral + kd * derivative, 0.0)
-    return out, PIDState(window, count)
+    difference, both zero until two errors are in the window. Returns ``(output (B,), new_state)``.
+    Plain arithmetic: ``error`` may be an array ``(B,)`` or, with a :meth:`PIDState.row`, a float."""
+    errors = state.errors[1:] + (error,)
+    total = state.total + (error - state.errors[0])
+    count = min(state.count + 1, len(errors))
+    out = kp * error
+    if count >= 2:
+        out = out + (ki * (total / count) + kd * (error - state.errors[-1]))
+    return out, PIDState(errors, total, count)
 
 
 @dataclass(frozen=True)
@@ -75,6 +95,9 @@ class LongitudinalParams:
     clip_throttle: float = 1.0
 
 
+_RAD_TO_ERROR = 2.0 / np.pi  # heading error in degrees / 90
+
+
 class LateralController:
     """Steer towards the path point a speed-dependent look-ahead ahead of the ego's projection."""
 
@@ -84,24 +107,52 @@ class LateralController:
     def initial_state(self, batch: int) -> PIDState:
         return PIDState.zeros(batch, self.params.window)
 
+    @property
+    def max_lookahead_m(self) -> float:
+        return self.params.max_points * self.params.spacing_m
+
     def lookahead_m(self, speed_mps: np.ndarray) -> np.ndarray:
         p = self.params
         points = np.clip(p.speed_scale * speed_mps * 3.6 + p.speed_offset, p.min_points, p.max_points)
         return np.floor(points) * p.spacing_m
 
+    def step(
+        self,
+        paths: PathTable,
+        xy: np.ndarray,
+        yaw: np.ndarray,
+        lookahead_m: np.ndarray,
+        state: PIDState,
+        hint: np.ndarray | None = None,
+        window: np.ndarray | None = None,
+        advance_m: np.ndarray | None = None,
+    ):
+        """One frame for B vehicles, vehicle b on the path of query b of ``paths``.
+
+        Args: ``xy (B,)`` positions as complex numbers x + iy [m]; ``yaw (B,)`` [rad]; ``lookahead_m (B,)``
+        (:meth:`lookahead_m` of the speed); ``state``. The search hint: ``hint (B,)`` segment rows and
+        ``window (W,)`` offsets narrow the closest-point search (:meth:`PathTable.project`) — None searches
+        the whole path; ``advance_m (B,)``, how far each vehicle moves before the next call, makes the
+        returned hint the segment that far along the path (the next search's centre).
+        Returns ``(steer (B,) ∈ [-1, 1], new_state, hint (B,))``.
+        """
+        s, seg = paths.project(xy, hint, window)
+        target = paths.point_at(s + lookahead_m)
+        if advance_m is not None:
+            seg = paths.rows_at(s + advance_m)
+        local = (target - xy) * np.exp(-1j * yaw)  # the look-ahead point in the ego frame
+        error = np.arctan2(local.imag, local.real) * _RAD_TO_ERROR
+        p = self.params
+        steer, state = pid_step(error, state, p.kp, p.ki, p.kd)
+        return np.minimum(np.maximum(steer, -1.0), 1.0), state, seg
+
     def __call__(self, ego: np.ndarray, path: np.ndarray, state: PIDState, cum: np.ndarray | None = None):
         """Args: ego ``(B, 4)`` state; path ``(B, P, 2)`` world polylines; state; optional ``cum (B, P)``.
         Returns ``(steer (B,) ∈ [-1, 1], new_state)``."""
-        cum = arc_length(path) if cum is None else cum
-        s, _, _ = project_on_path(path, ego[:, :2], cum)
-        target = interpolate_path(path, (s + self.lookahead_m(ego[:, State.SPEED]))[:, None], cum)[:, 0]
-        d = target - ego[:, :2]
-        yaw = ego[:, State.YAW]
-        angle = np.arctan2(-d[:, 0] * np.sin(yaw) + d[:, 1] * np.cos(yaw), d[:, 0] * np.cos(yaw) + d[:, 1] * np.sin(yaw))
-        error = np.degrees(angle) / 90.0
-        p = self.params
-        steer, state = pid_step(error, state, p.kp, p.ki, p.kd)
-        return np.clip(steer, -1.0, 1.0), state
+        paths = PathTable(path, cum, reach_m=self.max_lookahead_m)
+        xy = ego[:, State.X] + 1j * ego[:, State.Y]
+        steer, state, _ = self.step(paths, xy, ego[:, State.YAW], self.lookahead_m(ego[:, State.SPEED]), state)
+        return steer, state
 
 
 class LongitudinalController:
@@ -116,13 +167,17 @@ class LongitudinalController:
     def __call__(self, speed: np.ndarray, desired: np.ndarray, state: PIDState, brake_below: float):
         """Args: speed, desired ``(B,)`` [m/s]; ``brake_below`` [m/s] (0.4 for plans, 1e-3 for target speeds).
         Returns ``(throttle (B,), brake (B,), new_state)``. The PID steps every frame, braking or not,
-        as in SimLingo, so its window stays continuous across brake phases."""
+        as in SimLingo, so its window stays continuous across brake phases.
+
+        Plain arithmetic, like :func:`pid_step` and :func:`~rogctl.core.kinematics.ego_speed_step`: it also
+        runs on Python floats (one row of :meth:`PIDState.row`), which is how a rollout steps its few
+        distinct speed profiles."""
         p = self.params
         brake = (desired < brake_below) | (speed > p.brake_ratio * desired)
-        delta = np.clip(desired - speed, 0.0, p.clip_delta)
+        delta = clamp(desired - speed, 0.0, p.clip_delta)
         throttle, state = pid_step(delta, state, p.kp, p.ki, p.kd)
-        throttle = np.where(brake, 0.0, np.clip(throttle, 0.0, p.clip_throttle))
-        return throttle, brake.astype(np.float64), state
+        throttle = clamp(throttle, 0.0, p.clip_throttle) * (1 - brake)  # no throttle while braking
+        return throttle, brake * 1.0, state
 
 
 @dataclass(frozen=True)

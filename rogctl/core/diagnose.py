@@ -20,7 +20,7 @@ import polars as pl
 
 from rogctl.core.dataset import ShardStore, build_provenance
 from rogctl.core.parallel import TaskFailure, run_tasks
-from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world
+from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world, dagger_routes
 from rogctl.core.sim.world import WorldConfig
 from rogctl.core.triggers import TriggerConfig
 
@@ -80,6 +80,8 @@ class DiagnoseConfig:
     post_window: int = 40
     benchmark: str = "train"
     workers: int = 1
+    backend: str = "local"  # local | ray (DESIGN §12)
+    address: str | None = None  # Ray cluster address; None starts a local Ray instance
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
     command: tuple[str, ...] = ()
@@ -109,7 +111,7 @@ def diagnose_table(df: pl.DataFrame, windows: tuple[int, ...]) -> pl.DataFrame:
 
 
 def run_diagnose(cfg: DiagnoseConfig, on_route: Callable[[str, int], None] | None = None) -> DiagnoseResult:
-    specs = benchmark_routes(cfg.benchmark, cfg.profile)
+    specs = dagger_routes(cfg.benchmark, cfg.profile)
     store = ShardStore(cfg.out)
     todo = [s for s in specs if s.route_id not in store.done_routes()]
 
@@ -119,7 +121,7 @@ def run_diagnose(cfg: DiagnoseConfig, on_route: Callable[[str, int], None] | Non
             on_route(route_id, len(tables["diagnose"]))
 
     task = DiagnoseTask(str(cfg.model), tuple(cfg.windows), cfg.post_window, cfg.max_frames, cfg.world)
-    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers)
+    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers, backend=cfg.backend, address=cfg.address)
     if failures:
         return DiagnoseResult(cfg.out, None, failures)
     provenance = build_provenance(list(cfg.command), inputs=[Path(cfg.model)], profile=cfg.profile["name"], extra={"windows": list(cfg.windows), "post_window": cfg.post_window})

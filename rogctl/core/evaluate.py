@@ -34,6 +34,8 @@ class EvalConfig:
     out: Path
     profile: dict
     workers: int = 1
+    backend: str = "local"  # local | ray (DESIGN §12)
+    address: str | None = None  # Ray cluster address; None starts a local Ray instance
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
     expert_options: dict = field(default_factory=dict)
@@ -140,11 +142,11 @@ def run_evaluate(cfg: EvalConfig, on_route: Callable[[str, dict], None] | None =
             on_route(route_id, tables["routes"][0])
 
     task = _RouteTask(cfg.driver, cfg.max_frames, cfg.world, dict(cfg.expert_options))
-    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers)
+    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers, backend=cfg.backend, address=cfg.address)
     if failures:
         return EvalResult(cfg.out, [], failures, len(specs) - len(todo))
     order = [s.route_id for s in specs]
-    for name, schema in TABLES.items():
+    for name, schema in sorted(TABLES.items(), key=lambda t: t[0] == "routes"):  # main file last: once it exists the artifact is whole
         store.assemble(name, schema, provenance, sibling_path(cfg.out, name), order)
     import pyarrow.parquet as pq
 

@@ -2,11 +2,17 @@
 
 Boxes are ``(..., 5)`` arrays of x, y, length, width, yaw (:class:`Box`). Polylines are ``(..., P, 2)``.
 Every function broadcasts over leading batch axes; nothing loops over boxes or points in Python.
+
+Each idea is here once: the separating-axis test (:func:`obb_apart`) behind every collision check —
+:func:`boxes_overlap` (world contacts, TTC, diagnose, experts) and ``rollout.collision_table`` — and the
+closest point / point at an arc length of a polyline (:class:`PathTable`) behind :func:`project_on_path`,
+:func:`interpolate_path` and the lateral controller.
 """
 
 from __future__ import annotations
 
 from enum import IntEnum
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -53,6 +59,16 @@ def box_corners(boxes: np.ndarray) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
+CONTACT_M = 1e-9
+"""Boxes closer than this count as touching, i.e. overlapping [m]: whether boxes in exact contact (a
+gap closed at exactly a sampled time, corners meeting) overlap must not depend on rounding."""
+
+PREFILTER_SLACK_M = 1e-6
+"""Slack of the bounding-circle pre-filters [m]: a pre-filter may keep a pair that is apart, never drop
+one the exact test calls touching (boxes touching corner to corner have half-diagonals summing to
+exactly their centre distance)."""
+
+
 def box_radius(boxes: np.ndarray) -> np.ndarray:
     """Half-diagonal ``(...)`` of boxes ``(..., 5)``: the circle that encloses each box."""
     return 0.5 * np.hypot(boxes[..., Box.LENGTH], boxes[..., Box.WIDTH])
@@ -62,37 +78,50 @@ def boxes_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Whether oriented boxes ``a`` and ``b`` (broadcastable ``(..., 5)``) overlap, shape ``(...)``.
 
     A radius pre-filter (centre distance > sum of half-diagonals → apart) settles most pairs; the exact
-    separating-axis test runs on the survivors only. Touching boxes count as overlapping.
+    separating-axis test (:func:`separating_axis_overlap`) runs on the survivors only. Touching boxes
+    count as overlapping.
     """
     a, b = np.broadcast_arrays(np.asarray(a, np.float64), np.asarray(b, np.float64))
     shape = a.shape[:-1]
     d2 = (a[..., Box.X] - b[..., Box.X]) ** 2 + (a[..., Box.Y] - b[..., Box.Y]) ** 2
-    near = d2 <= (box_radius(a) + box_radius(b)) ** 2
+    near = d2 <= (box_radius(a) + box_radius(b) + PREFILTER_SLACK_M) ** 2
     result = np.zeros(shape, dtype=bool)
     if not near.any():
         return result
-    result[near] = _sat_overlap(a[near], b[near])
+    result[near] = separating_axis_overlap(a[near], b[near])
     return result
 
 
-def _sat_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Exact separating-axis test for two sets of boxes ``(N, 5)`` → ``(N,)`` bool."""
-    ca, cb = box_corners(a), box_corners(b)  # (N, 4, 2)
-    # Candidate axes: each box's heading and its normal, (N, 4, 2).
-    ya, yb = a[:, Box.YAW], b[:, Box.YAW]
-    axes = np.stack(
-        [
-            np.stack([np.cos(ya), np.sin(ya)], -1),
-            np.stack([-np.sin(ya), np.cos(ya)], -1),
-            np.stack([np.cos(yb), np.sin(yb)], -1),
-            np.stack([-np.sin(yb), np.cos(yb)], -1),
-        ],
-        axis=1,
-    )
-    pa = np.einsum("nkd,ncd->nkc", axes, ca)  # projections (N, 4 axes, 4 corners)
-    pb = np.einsum("nkd,ncd->nkc", axes, cb)
-    separated = (pa.max(-1) < pb.min(-1)) | (pb.max(-1) < pa.min(-1))
-    return ~separated.any(-1)
+def separating_axis_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Exact separating-axis test of oriented boxes ``a`` and ``b`` (broadcastable ``(..., 5)``) → ``(...)`` bool.
+
+    Touching counts as overlap. ``tests/test_geometry.py`` pins it to shapely. See :func:`obb_apart`."""
+    ya, yb = a[..., Box.YAW], b[..., Box.YAW]
+    return ~obb_apart(
+        b[..., Box.X] - a[..., Box.X], b[..., Box.Y] - a[..., Box.Y],
+        np.cos(ya), np.sin(ya), 0.5 * a[..., Box.LENGTH], 0.5 * a[..., Box.WIDTH],
+        np.cos(yb), np.sin(yb), 0.5 * b[..., Box.LENGTH], 0.5 * b[..., Box.WIDTH],
+    )  # fmt: skip
+
+
+def obb_apart(dx, dy, ca, sa, al, aw, cb, sb, bl, bw) -> np.ndarray:
+    """The separating-axis test itself, on broadcastable parts of two oriented boxes: centre offset
+    ``dx, dy`` (b − a) [m], heading cosines/sines ``ca, sa`` and ``cb, sb``, half-lengths and half-widths
+    ``al, aw`` and ``bl, bw`` [m]. True where the boxes are apart (touching — closer than
+    :data:`CONTACT_M` — is not apart).
+
+    Two rectangles are apart iff one of their four edge directions separates them, and on each axis the
+    test needs no corners: the centre offset projected on the axis against the sum of both boxes'
+    projected half-extents — box b's on a's heading axis is ``bl·|cos Δ| + bw·|sin Δ|`` (Δ = relative
+    yaw), and so on. Callers that test many pairs of few boxes pass the cosines and sines precomputed."""
+    al, aw = al + CONTACT_M, aw + CONTACT_M  # a grown by CONTACT_M: every axis' threshold grows by ≥ that
+    c = np.abs(ca * cb + sa * sb)  # |cos Δ|
+    s = np.abs(sa * cb - ca * sb)  # |sin Δ|
+    apart = np.abs(dx * ca + dy * sa) > al + bl * c + bw * s  # a's heading axis
+    apart |= np.abs(dy * ca - dx * sa) > aw + bl * s + bw * c  # a's lateral axis
+    apart |= np.abs(dx * cb + dy * sb) > bl + al * c + aw * s  # b's heading axis
+    apart |= np.abs(dy * cb - dx * sb) > bw + al * s + aw * c  # b's lateral axis
+    return apart
 
 
 def inflate_boxes(boxes: np.ndarray, length_factor, width_factor) -> np.ndarray:
@@ -135,8 +164,223 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
 
 def arc_length(path: np.ndarray) -> np.ndarray:
     """Cumulative arc length ``(..., P)`` of polylines ``(..., P, 2)``, starting at 0."""
-    seg = np.linalg.norm(np.diff(path, axis=-2), axis=-1)
-    return np.concatenate([np.zeros(seg.shape[:-1] + (1,)), np.cumsum(seg, axis=-1)], axis=-1)
+    d = np.diff(path, axis=-2)
+    cum = np.zeros(d.shape[:-1][:-1] + (d.shape[-2] + 1,))
+    np.cumsum(np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]), axis=-1, out=cum[..., 1:])
+    return cum
+
+
+def as_complex(points: np.ndarray) -> np.ndarray:
+    """Points ``(..., 2)`` as complex numbers ``x + iy`` ``(...)``."""
+    points = np.asarray(points, dtype=np.float64)
+    return points[..., 0] + 1j * points[..., 1]
+
+
+def as_points(z: np.ndarray) -> np.ndarray:
+    """Complex numbers ``(...)`` as points ``(..., 2)``."""
+    return np.stack([z.real, z.imag], axis=-1)
+
+
+def _padded(column: np.ndarray, pad: int, left=None) -> np.ndarray:
+    """``(G, n)`` → ``(G·(n + 2·pad),)``: each row with its first and last entry repeated ``pad`` times on
+    either side (``left``: a fill for the left padding instead)."""
+    G, n = column.shape
+    out = np.empty((G, n + 2 * pad), dtype=column.dtype)
+    out[:, pad : pad + n] = column
+    out[:, :pad] = column[:, :1] if left is None else left
+    out[:, pad + n :] = column[:, -1:]
+    return out.reshape(-1)
+
+
+@lru_cache(maxsize=None)
+def _arange(n: int) -> np.ndarray:
+    """A shared, read-only ``np.arange(n)`` (row indices of per-frame gathers)."""
+    out = np.arange(n)
+    out.flags.writeable = False
+    return out
+
+
+@lru_cache(maxsize=None)
+def _window_edges(size: int) -> np.ndarray:
+    """``(size,)`` bool, True at the first and last entry of a search window."""
+    out = np.zeros(size, dtype=bool)
+    out[[0, -1]] = True
+    out.flags.writeable = False
+    return out
+
+
+def _closest(z: np.ndarray, a: np.ndarray, ab: np.ndarray, f: np.ndarray):
+    """The closest to points ``z (B,)`` of K candidate segments each, given by start ``a``, direction ``ab``
+    and projection factor ``f = conj(ab)/|ab|²`` ``(B, K)`` (complex): ``(column (B,), foot parameter
+    t ∈ [0, 1] (B,))``. Ties go to the earlier column. The one foot-point computation of
+    :class:`PathTable`, global or windowed."""
+    ap = z[:, None] - a
+    t = np.minimum(np.maximum((ap * f).real, 0.0), 1.0)
+    best = np.abs(ap - t * ab).argmin(1)
+    return best, t[_arange(len(z)), best]
+
+
+class PathTable:
+    """Closest-point and arc-length queries on ``G`` polylines, prepared once for many lookups: the lateral
+    controller asks both every frame, for the simulated ego and for every rollout candidate (DESIGN §5).
+
+    A table answers B queries, query b on path ``rows[b]``. Points are complex numbers ``x + iy`` here,
+    so one numpy call moves a 2-D point. The segment tables are flat ``(G·Q,)``: segment j of path g
+    (vertex j → j + 1) is row ``g·Q + pad + j``, ``Q = P − 1 + 2·pad``, and the ``pad`` rows on either side
+    of a path's segments copy its first and last segment. A search window may therefore run off either
+    end, and an arc length before the start or past the end lands on the end segment, extended straight,
+    with no clipping: a copy interpolates exactly like its segment and, after the end, projects like it
+    (ties go to the segment itself); the copies before the start never win a search.
+
+    The tables are built on first use, in two groups: the closest-point search (``a`` segment start —
+    moved far away where a segment must never win: the copies before the start and zero-length segments,
+    whose neighbours hold the same point —, ``ab`` direction, ``f`` projection factor conj(ab)/|ab|²,
+    ``s0_length`` arc length at the start + i·length [m]) and arc-length lookups (``c0``, ``c1`` the
+    segment's line ``point(s) = c0 + s·c1``; ``knots (G·P,)`` every path's arc lengths, path g's shifted by
+    ``g·span``, so one ``searchsorted`` finds the segments of arc lengths on all paths at once — queries
+    stay within ``reach_m`` of their path's ends).
+    """
+
+    _FAR = 1e15 + 1e15j  # where a segment that must never win a search starts [m]
+
+    def __init__(
+        self,
+        paths: np.ndarray,
+        cum: np.ndarray | None = None,
+        rows: np.ndarray | None = None,
+        pad: int = 1,
+        reach_m: float = 1000.0,
+    ):
+        """``paths (G, P, 2)`` (P ≥ 2) with arc lengths ``cum (G, P)`` (computed when None); queries on paths
+        ``rows (B,)`` (None: one per path); ``pad`` > the farthest a search window reaches from a segment;
+        arc-length queries lie at most ``reach_m`` before or past a path's ends."""
+        paths = np.ascontiguousarray(paths, dtype=np.float64)
+        assert paths.ndim == 3 and paths.shape[1] >= 2 and paths.shape[2] == 2, paths.shape
+        G, P = paths.shape[:2]
+        self.pad = max(int(pad), 1)
+        self.reach_m = float(reach_m)
+        self.rows = np.arange(G) if rows is None else np.asarray(rows, dtype=np.int64)
+        self.points = paths.view(np.complex128)[..., 0]  # (G, P), x + iy
+        self.ab = self.points[:, 1:] - self.points[:, :-1]
+        self.len2 = self.ab.real * self.ab.real + self.ab.imag * self.ab.imag
+        if cum is None:  # arc_length(paths), from the segments at hand
+            cum = np.zeros((G, P))
+            np.cumsum(np.sqrt(self.len2), axis=1, out=cum[:, 1:])
+        self.cum = np.asarray(cum, dtype=np.float64)
+        self.n_points = P
+        self.rows_per_path = P - 1 + 2 * self.pad
+        self.first_row = self.rows * self.rows_per_path + self.pad
+
+    @cached_property
+    def _segments(self):
+        """Per path ``(G, P − 1)``: search start, direction, projection factor, arc length at the start +
+        i·length (see the class docstring)."""
+        a, ab, len2 = self.points[:, :-1], self.ab, self.len2
+        s0 = self.cum[:, :-1]
+        return (
+            np.where(len2 > 0.0, a, self._FAR),
+            ab,
+            ab.conj() * (1.0 / np.maximum(len2, 1e-12)),
+            s0 + 1j * (self.cum[:, 1:] - s0),
+        )
+
+    @cached_property
+    def _search(self):
+        """:attr:`_segments` as padded flat tables ``(G·Q,)`` (windowed searches)."""
+        a, ab, f, s0_length = self._segments
+        pad = self.pad
+        return _padded(a, pad, left=self._FAR), _padded(ab, pad), _padded(f, pad), _padded(s0_length, pad)
+
+    @cached_property
+    def _lookup(self):
+        pad, G, P = self.pad, len(self.cum), self.n_points
+        s0 = self.cum[:, :-1]
+        c1 = self.ab * (1.0 / np.maximum(self.cum[:, 1:] - s0, 1e-9))
+        span = float(self.cum[:, -1].max(initial=0.0)) + 2.0 * self.reach_m + 1.0
+        return (
+            _padded(self.points[:, :-1] - s0 * c1, pad),
+            _padded(c1, pad),
+            (self.cum + (np.arange(G) * span)[:, None]).reshape(-1),
+            self.rows * span,
+            self.rows * (self.rows_per_path - P) + (pad - 1),  # knot k of path g ends segment k − g·P − 1
+        )
+
+    def project(self, z: np.ndarray, hint: np.ndarray | None = None, window: np.ndarray | None = None):
+        """Closest points on the queries' paths to points ``z (B,)`` (complex).
+
+        Searched: every segment of the path — or, with ``hint (B,)`` segment rows and ``window (W,)`` row
+        offsets (``pad`` > max |offset|), the segments ``hint + window``, each window re-centred while
+        its closest segment is at its edge (the distance may fall further beyond). That is the global
+        answer whenever it lies in the valley of the distance around the hint — always, unless the path
+        comes back within reach of the point. Ties go to the earlier segment.
+
+        Returns ``(s (B,) [m], row (B,))``: arc length of the closest point and its segment row (a hint
+        for the next search; :meth:`segment_index` gives the index in the path).
+        """
+        b = _arange(len(z))
+        if hint is None:
+            a, ab, f, s0_length = (column[self.rows] for column in self._segments)  # (B, P-1) each
+            j, t = _closest(z, a, ab, f)
+            s0_length = s0_length[b, j]
+            return s0_length.real + t * s0_length.imag, self.first_row + j
+        a, ab, f, s0_length = self._search
+        edge_of = _window_edges(len(window))
+        idx = hint[:, None] + window
+        best, t = _closest(z, a.take(idx), ab.take(idx), f.take(idx))
+        row = idx[b, best]
+        edge = edge_of[best]
+        while edge.any():
+            r = np.flatnonzero(edge)
+            idx = row[r, None] + window
+            best, t[r] = _closest(z[r], a.take(idx), ab.take(idx), f.take(idx))
+            row[r] = idx[_arange(len(r)), best]
+            edge = np.zeros(len(z), dtype=bool)
+            edge[r] = edge_of[best]
+        s0_length = s0_length.take(row)
+        return s0_length.real + t * s0_length.imag, row
+
+    def nearest_vertex_row(self, z: complex) -> np.ndarray:
+        """A search hint ``(B,)`` for one point ``z``: the segment starting at each path's nearest vertex."""
+        vertex = np.abs(self.points - z).argmin(1)
+        return self.first_row + np.minimum(vertex, self.n_points - 2)[self.rows]
+
+    def offset(self, z: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """Signed lateral offset ``(B,)`` [m] of points ``z (B,)`` from segment rows ``row (B,)`` (their closest).
+
+        The distance to the closest segment — the perpendicular distance where the foot falls inside it,
+        the distance to the path's end point beyond either end — positive on the left of the segment's
+        direction, negative on its right. A point on the segment's line (straight ahead of the path's
+        end or behind its start) is on neither side and counts as left: it keeps its distance instead of
+        getting 0."""
+        j = self.segment_index(row)
+        _, ab, f, _ = (column[self.rows, j] for column in self._segments)
+        ap = z - self.points[self.rows, j]
+        q = ap * f  # real part: position along the segment (0…1); imaginary: cross(ab, ap)/|ab|²
+        dist = np.abs(ap - np.minimum(np.maximum(q.real, 0.0), 1.0) * ab)
+        return np.where(q.imag < 0.0, -dist, dist)
+
+    def segment_index(self, row: np.ndarray) -> np.ndarray:
+        """Segment index in its path ``(B,)`` of segment rows (copies map to the end segments)."""
+        return np.clip(row % self.rows_per_path - self.pad, 0, self.n_points - 2)
+
+    def rows_at(self, s: np.ndarray) -> np.ndarray:
+        """Segment rows holding arc lengths ``s (B, ...)`` [m]; before the start and past the end, the end
+        segments' copies."""
+        _, _, knots, key_offset, row_offset = self._lookup
+        if s.ndim > 1:
+            extra = (slice(None),) + (None,) * (s.ndim - 1)
+            key_offset, row_offset = key_offset[extra], row_offset[extra]
+        return knots.searchsorted(s + key_offset, side="right") + row_offset
+
+    def point_at(self, s: np.ndarray) -> np.ndarray:
+        """Complex points at arc lengths ``s (B, ...)`` [m] along the queries' paths; before the start and
+        past the end the paths extend along their end segments."""
+        c0, c1, knots, key_offset, row_offset = self._lookup
+        if s.ndim > 1:
+            extra = (slice(None),) + (None,) * (s.ndim - 1)
+            key_offset, row_offset = key_offset[extra], row_offset[extra]
+        row = knots.searchsorted(s + key_offset, side="right") + row_offset
+        return c0.take(row) + s * c1.take(row)
 
 
 def project_on_path(path: np.ndarray, points: np.ndarray, cum: np.ndarray | None = None):
@@ -145,23 +389,16 @@ def project_on_path(path: np.ndarray, points: np.ndarray, cum: np.ndarray | None
     Args:
         path: ``(B, P, 2)`` polylines; ``points``: ``(B, 2)``; ``cum``: optional ``(B, P)`` arc lengths.
     Returns:
-        ``(s, d, seg)``: arc length of the projection ``(B,)`` [m], signed lateral offset ``(B,)`` [m]
-        (positive = left of the path direction) and the segment index ``(B,)``.
+        ``(s, d, seg)``: arc length of the projection ``(B,)`` [m], signed lateral offset ``(B,)`` [m] and
+        the index of the closest segment ``(B,)`` (ties: the earlier one). ``d`` is the signed distance
+        to the closest segment (:meth:`PathTable.offset`): positive left of its direction, negative
+        right; beyond either end of the path it is the distance to the end point, and a point straight
+        ahead of the end (or behind the start) on the line's extension counts as left.
     """
-    cum = arc_length(path) if cum is None else cum
-    a, b = path[:, :-1], path[:, 1:]  # (B, P-1, 2)
-    ab = b - a
-    len2 = np.maximum((ab**2).sum(-1), 1e-12)
-    ap = points[:, None, :] - a
-    t = np.clip((ap * ab).sum(-1) / len2, 0.0, 1.0)
-    foot = a + t[..., None] * ab
-    dist2 = ((points[:, None, :] - foot) ** 2).sum(-1)
-    seg = dist2.argmin(-1)
-    rows = np.arange(path.shape[0])
-    s = cum[rows, seg] + t[rows, seg] * np.sqrt(len2[rows, seg])
-    cross = ab[rows, seg, 0] * ap[rows, seg, 1] - ab[rows, seg, 1] * ap[rows, seg, 0]
-    d = np.sign(cross) * np.sqrt(dist2[rows, seg])
-    return s, d, seg
+    table = PathTable(path, cum)
+    z = as_complex(points)
+    s, row = table.project(z)
+    return s, table.offset(z, row), table.segment_index(row)
 
 
 def interpolate_path(path: np.ndarray, s: np.ndarray, cum: np.ndarray | None = None) -> np.ndarray:
@@ -170,19 +407,9 @@ def interpolate_path(path: np.ndarray, s: np.ndarray, cum: np.ndarray | None = N
     Beyond the end the path is extended along its last segment, so look-ahead points never collapse
     onto the final point (a controller aiming at a fixed end point would swerve).
     """
-    cum = arc_length(path) if cum is None else cum
-    B, P = cum.shape
-    # Batched searchsorted: offset each row by a multiple of a bound on the arc lengths.
-    span = cum[:, -1:] + np.abs(s).max(initial=0.0) + 1.0
-    off = np.arange(B)[:, None] * (span.max() * 2.0 + 1.0)
-    idx = np.searchsorted((cum + off).ravel(), (s + off).ravel(), side="right").reshape(s.shape)
-    idx = idx - np.arange(B)[:, None] * P
-    i0 = np.clip(idx - 1, 0, P - 2)
-    rows = np.arange(B)[:, None]
-    c0, c1 = cum[rows, i0], cum[rows, i0 + 1]
-    t = (s - c0) / np.maximum(c1 - c0, 1e-9)
-    p0, p1 = path[rows, i0], path[rows, i0 + 1]
-    return p0 + t[..., None] * (p1 - p0)
+    s = np.asarray(s, dtype=np.float64)
+    table = PathTable(path, cum, reach_m=float(np.abs(s).max(initial=0.0)) + 1.0)
+    return as_points(table.point_at(s))
 
 
 def resample_path(path: np.ndarray, spacing: float, length: float | None = None) -> np.ndarray:

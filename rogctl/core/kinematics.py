@@ -2,7 +2,8 @@
 
 Every function takes arrays with any leading batch shape ``(...)`` and returns new arrays; nothing is
 mutated. The simulated ego, the expert's rollouts and the student's execution all step the ego through
-:func:`ego_step`, so a rollout of the sim's own controls reproduces the sim exactly.
+:func:`ego_step` — or, in a rollout, through its two halves :func:`ego_speed_step` (once per distinct
+speed profile) and :func:`ego_pose_step` — so a rollout of the sim's own controls reproduces the sim.
 """
 
 from __future__ import annotations
@@ -57,49 +58,72 @@ class EgoParams:
 EGO_PARAMS = EgoParams()
 
 
+def select(cond, if_true, if_false):
+    """``if_true`` where ``cond`` else ``if_false``, in plain arithmetic (exact for finite values), so that it
+    runs on Python floats and on numpy arrays alike — see :func:`ego_speed_step`."""
+    return cond * if_true + (1 - cond) * if_false
+
+
+def clamp(x, low: float, high: float):
+    """``x`` clipped to [low, high], in plain arithmetic like :func:`select` (floats and arrays alike)."""
+    below, above = x < low, x > high
+    return below * low + above * high + (1 - below - above) * x
+
+
+def ego_speed_step(speed, throttle, brake, dt: float = DT_S, params: EgoParams = EGO_PARAMS):
+    """The longitudinal half of :func:`ego_step`: ``speed (...)`` [m/s] → ``(next speed, distance [m])``.
+
+    ``throttle`` ∈ [0, 1] (already clipped); the brake engages above ``params.brake_threshold``. Speed
+    never becomes negative. The distance is the trapezoidal mean speed of the step times the time
+    actually spent moving: with v·dt integration a full stop overshoots v²/2a by v·dt/2, which is 25 %
+    at 1 m/s; the trapezoid keeps braking distances exact to a fraction of a centimetre.
+
+    Plain arithmetic (``select`` instead of ``np.where``): the same lines step arrays of any shape
+    (:func:`ego_step`) and Python floats — a rollout's few distinct speed profiles, where one numpy call
+    per operation would cost ten times the arithmetic (``rollout.ego_rollout``).
+    """
+    accel = select(brake > params.brake_threshold, params.brake_accel, params.throttle_accel * throttle - params.drag * speed)
+    v_raw = speed + accel * dt
+    stops = v_raw < 0.0  # within the step: it ends the motion early (and accel < 0 then)
+    moving_dt = select(stops, speed / select(accel < -1e-9, -accel, 1e-9), dt)
+    v_next = select(stops, 0.0, v_raw)
+    return v_next, 0.5 * (speed + v_next) * moving_dt
+
+
+def ego_pose_step(xy: np.ndarray, yaw: np.ndarray, distance_m: np.ndarray, steer: np.ndarray, params: EgoParams = EGO_PARAMS):
+    """The lateral half of :func:`ego_step`: the kinematic bicycle moves ``distance_m`` at slip angle β.
+
+    Args: ``xy (...)`` positions as complex numbers x + iy [m]; ``yaw (...)`` [rad]; ``distance_m (...)``
+    from :func:`ego_speed_step`; ``steer (...)`` ∈ [-1, 1] (already clipped).
+    Returns ``(xy, yaw)`` after the step.
+    """
+    beta = np.arctan(params.rear_wb / (params.front_wb + params.rear_wb) * np.tan(params.steer_gain * steer))
+    return xy + distance_m * np.exp(1j * (yaw + beta)), yaw + distance_m / params.rear_wb * np.sin(beta)
+
+
 def ego_step(
     state: np.ndarray, controls: np.ndarray, dt: float = DT_S, params: EgoParams = EGO_PARAMS
 ) -> np.ndarray:
-    """Advance the ego bicycle model by one frame.
+    """Advance the ego bicycle model by one frame: :func:`ego_speed_step`, then :func:`ego_pose_step`.
 
     Args:
         state: ``(..., 4)`` x [m], y [m], yaw [rad], speed [m/s] (see :class:`State`).
-        controls: ``(..., 3)`` throttle, brake, steer (see :class:`Control`).
+        controls: ``(..., 3)`` throttle, brake, steer (see :class:`Control`); throttle and steer are
+            clipped to [0, 1] and [-1, 1].
         dt: step [s].
     Returns:
         ``(..., 4)`` the next state. Speed never becomes negative.
-
-    Position and yaw integrate the *mean* speed of the step (trapezoidal rule) rather than WoR's
-    start-of-step speed: with v·dt integration a full stop overshoots v²/2a by v·dt/2, which is 25 % at
-    1 m/s; the trapezoid keeps braking distances exact to a fraction of a centimetre.
     """
     state = np.asarray(state, dtype=np.float64)
     controls = np.asarray(controls, dtype=np.float64)
     assert state.shape[-1] == 4 and controls.shape[-1] == 3, (state.shape, controls.shape)
-    x, y, yaw, v = np.moveaxis(state, -1, 0)
-    throttle, brake, steer = np.moveaxis(controls, -1, 0)
-
-    wheel = params.steer_gain * np.clip(steer, -1.0, 1.0)
-    beta = np.arctan(params.rear_wb / (params.front_wb + params.rear_wb) * np.tan(wheel))
-    accel = np.where(
-        brake > params.brake_threshold,
-        params.brake_accel,
-        params.throttle_accel * np.clip(throttle, 0.0, 1.0) - params.drag * v,
-    )
-    v_next = np.maximum(0.0, v + accel * dt)
-    # Time actually spent moving in this step: a stop within the step ends the motion early.
-    moving_dt = np.where(v + accel * dt < 0.0, v / np.maximum(-accel, 1e-9), dt)
-    v_mean = 0.5 * (v + v_next) * moving_dt / dt
-    heading = yaw + beta
-    return np.stack(
-        [
-            x + v_mean * np.cos(heading) * dt,
-            y + v_mean * np.sin(heading) * dt,
-            yaw + v_mean / params.rear_wb * np.sin(beta) * dt,
-            v_next,
-        ],
-        axis=-1,
-    )
+    throttle, steer = clamp(controls[..., Control.THROTTLE], 0.0, 1.0), clamp(controls[..., Control.STEER], -1.0, 1.0)
+    speed, distance = ego_speed_step(state[..., State.SPEED], throttle, controls[..., Control.BRAKE], dt, params)
+    xy, yaw = ego_pose_step(state[..., State.X] + 1j * state[..., State.Y], state[..., State.YAW], distance, steer, params)
+    # Columns written in place: np.moveaxis/np.stack would cost more than the model for the sim's one ego.
+    out = np.empty(np.broadcast_shapes(state.shape[:-1], controls.shape[:-1]) + (4,))
+    out[..., State.X], out[..., State.Y], out[..., State.YAW], out[..., State.SPEED] = xy.real, xy.imag, yaw, speed
+    return out
 
 
 def actor_step(

@@ -1,19 +1,42 @@
 """Fan-out of independent routes over workers (DESIGN §12): one function for collect, diagnose, evaluate.
 
-A stage hands over a picklable top-level ``task(item) -> result`` and the items; results come back to
-the parent, which alone writes shards (one writer, no races). A task that raises is recorded as a
-failure for its item while the others go on; the caller decides what a failure means.
+A stage hands over a picklable ``task(item) -> result`` (a frozen dataclass with ``__call__``) and the
+items; results come back to the parent, which alone writes shards (one writer, no races), so the
+shards and the assembled artifact are the same whatever runs the tasks:
+
+- ``backend="local"``, ``workers=1``: in this process (no pickling, easy debugging);
+- ``backend="local"``, ``workers=N``: a spawn-started process pool of N workers;
+- ``backend="ray"``: Ray tasks of one CPU each, on a local Ray instance of ``workers`` CPUs started
+  for the run, or on the cluster at ``address`` (optional extra ``rogctl[ray]``).
+
+A task that raises is recorded as a :class:`TaskFailure` for its item while the others go on; so is
+a worker process that dies mid-route. The caller decides what a failure means. An interrupt stops the
+workers at once (the parent alone writes, so nothing half-written is left but the shard being written,
+which has no ``.done`` marker and is redone on resume).
 """
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import os
+import signal
+import socket
+import threading
 import traceback
+from collections import deque
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
+
+BACKENDS = ("local", "ray")
+RAY_INSTALL_HINT = "install the ray extra: pip install rogctl[ray]"
+#: How often a pool worker checks that its parent is still alive [s].
+_PARENT_POLL_S = 1.0
+#: How long to try a Ray ``--address`` before giving up [s] (ray.init itself retries for minutes).
+_RAY_CONNECT_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -23,15 +46,44 @@ class TaskFailure:
     detail: str  # the worker's traceback
 
 
+class BackendError(RuntimeError):
+    """A backend that cannot run (unknown name, Ray missing, no cluster at the address); one-line message."""
+
+
 def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
+def _one_line(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
 
 
 def _call(task: Callable, item: Any):
     try:
         return True, task(item)
     except Exception as exc:  # noqa: BLE001 — reported per item, never swallowed
-        return False, (f"{type(exc).__name__}: {' '.join(str(exc).split())}", traceback.format_exc())
+        return False, (_one_line(exc), traceback.format_exc())
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise BackendError(f"--backend ray needs Ray, which is not installed; {RAY_INSTALL_HINT}") from None
+    return ray
+
+
+def check_backend(backend: str, address: str | None = None, workers: int = 1) -> None:
+    """Refuse an unknown backend, ``address`` without Ray, Ray not installed, or ``workers < 1``
+    (BackendError), before any work is done."""
+    if backend not in BACKENDS:
+        raise BackendError(f"unknown backend '{backend}'; valid: {', '.join(BACKENDS)}")
+    if address and backend != "ray":
+        raise BackendError("--address applies to --backend ray only")
+    if workers < 1:
+        raise BackendError(f"--workers {workers}: expected at least 1")
+    if backend == "ray":
+        _import_ray()
 
 
 def run_tasks(
@@ -40,37 +92,169 @@ def run_tasks(
     key: Callable[[Any], str],
     on_result: Callable[[str, Any], None],
     workers: int = 1,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[TaskFailure]:
     """Run ``task`` on every item; call ``on_result(key, result)`` in the parent as each finishes.
 
-    ``workers == 1`` runs in-process (no pickling, easy debugging); more use a spawn-started process
-    pool (fork is unsafe with torch's threads). At most ``workers`` tasks are in flight, so an
-    interrupt loses at most that many unfinished routes. Returns the failures.
+    At most ``workers`` tasks are in flight (with a Ray ``address``: at least the cluster's CPUs), so
+    an interrupt loses at most that many unfinished routes. Results arrive in completion order; the
+    caller makes the output order-independent (shards assembled in route order). Returns the failures.
     """
+    check_backend(backend, address, workers)
     items = list(items)
+    if not items:
+        return []
+    if backend == "ray":
+        return _run_ray(task, items, key, on_result, workers, address)
+    if workers == 1 or len(items) == 1:
+        return _run_inline(task, items, key, on_result)
+    return _run_pool(task, items, key, on_result, workers)
+
+
+def _settle(failures: list[TaskFailure], key: str, outcome: tuple[bool, Any], on_result: Callable[[str, Any], None]) -> None:
+    ok, value = outcome
+    if ok:
+        on_result(key, value)
+    else:
+        failures.append(TaskFailure(key, *value))
+
+
+def _run_inline(task, items, key, on_result) -> list[TaskFailure]:
     failures: list[TaskFailure] = []
-    if workers <= 1 or len(items) <= 1:
-        for item in items:
-            ok, value = _call(task, item)
-            if ok:
-                on_result(key(item), value)
-            else:
-                failures.append(TaskFailure(key(item), *value))
-        return failures
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        queue = list(items)
-        running = {}
+    for item in items:
+        _settle(failures, key(item), _call(task, item), on_result)
+    return failures
+
+
+# ------------------------------------------------------------------------------------------------------
+# local process pool
+# ------------------------------------------------------------------------------------------------------
+def _worker_init(parent_pid: int) -> None:
+    """Pool workers leave Ctrl-C to the parent (which stops them) and exit when the parent is gone
+    (a SIGKILLed parent would otherwise leave them running routes nobody will write)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            threading.Event().wait(_PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="rogctl-parent-watch", daemon=True).start()
+
+
+def _new_pool(workers: int) -> ProcessPoolExecutor:
+    # spawn, not fork: fork is unsafe with torch's threads.
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_worker_init, initargs=(os.getpid(),))
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel queued work and end the workers now, without waiting for their routes."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+
+
+def _run_pool(task, items, key, on_result, workers: int) -> list[TaskFailure]:
+    failures: list[TaskFailure] = []
+    queue = deque(items)
+    workers = min(workers, len(items))
+    pool = _new_pool(workers)
+    running: dict = {}
+    broken = False  # a worker died: the pool fails every task in flight; start a new one after them
+    try:
         while queue or running:
-            while queue and len(running) < workers:
-                item = queue.pop(0)
+            if broken and not running:
+                pool.shutdown(wait=False)
+                pool, broken = _new_pool(workers), False
+            while queue and not broken and len(running) < workers:
+                item = queue.popleft()
                 running[pool.submit(_call, task, item)] = item
             done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for fut in done:
-                item = running.pop(fut)
-                ok, value = fut.result()
-                if ok:
-                    on_result(key(item), value)
-                else:
-                    failures.append(TaskFailure(key(item), *value))
+            for future in done:
+                item = running.pop(future)
+                try:
+                    outcome = future.result()
+                except BrokenProcessPool as exc:
+                    broken = True
+                    outcome = (False, (f"worker process died while this route ran ({_one_line(exc)})", ""))
+                _settle(failures, key(item), outcome, on_result)
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+    return failures
+
+
+# ------------------------------------------------------------------------------------------------------
+# Ray
+# ------------------------------------------------------------------------------------------------------
+def _check_reachable(address: str) -> None:
+    """Refuse a ``host:port`` (or ``ray://host:port``) Ray address nothing listens on, in seconds
+    rather than after ray.init's minutes of retries; ``auto``/``local`` are left to Ray."""
+    host, sep, port = address.split("://", 1)[-1].rpartition(":")
+    if not sep or not port.isdigit():
+        if address in ("auto", "local"):
+            return
+        raise BackendError(f"--address {address}: expected HOST:PORT of a Ray cluster (or auto)")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=_RAY_CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        raise BackendError(f"cannot reach the Ray cluster at {address} ({_one_line(exc)})") from None
+
+
+def _ray_connect(ray, workers: int, address: str | None) -> bool:
+    """Join the running Ray session, the cluster at ``address``, or start a local instance of
+    ``workers`` CPUs. True when this call started a session (the caller shuts it down)."""
+    if ray.is_initialized():
+        return False
+    if address:
+        _check_reachable(address)
+    try:
+        if address:
+            ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+        else:
+            # address="local": a new instance even when RAY_ADDRESS is set or a `ray start` cluster runs here
+            ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
+    except (ConnectionError, RuntimeError, ValueError, TimeoutError) as exc:
+        where = f"the Ray cluster at {address}" if address else "a local Ray instance"
+        raise BackendError(f"cannot start or join {where} ({_one_line(exc)})") from None
+    return True
+
+
+def _run_ray(task, items, key, on_result, workers: int, address: str | None) -> list[TaskFailure]:
+    ray = _import_ray()
+    started = _ray_connect(ray, workers, address)
+    failures: list[TaskFailure] = []
+    running: dict = {}
+    try:
+        remote = ray.remote(num_cpus=1)(_call)
+        task_ref = ray.put(task)  # shipped once, not once per route
+        limit = workers
+        if address:  # a cluster: keep all of its CPUs busy
+            limit = max(workers, int(ray.cluster_resources().get("CPU", workers)))
+        queue = deque(items)
+        while queue or running:
+            while queue and len(running) < limit:
+                item = queue.popleft()
+                running[remote.remote(task_ref, item)] = item
+            done, _ = ray.wait(list(running), num_returns=1)
+            for ref in done:
+                item = running.pop(ref)
+                try:
+                    outcome = ray.get(ref)
+                except ray.exceptions.RayError as exc:  # the worker died or the task was lost
+                    outcome = (False, (f"Ray task failed ({_one_line(exc)[:300]})", str(exc)))
+                _settle(failures, key(item), outcome, on_result)
+    except BaseException:
+        for ref in running:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started:
+            ray.shutdown()
     return failures

@@ -4,7 +4,8 @@ collision check (DESIGN §6).
 Everything is batched: ``ego_rollout`` steps B candidate plans together and loops over the H frames only;
 ``actor_rollout`` steps N actors together; ``collision_table`` tests every (candidate, frame, actor)
 triple in one pass — a per-frame bounding-circle (radius) filter, then the exact separating-axis test
-(:func:`obb_overlap`, the closed form of :func:`~rogctl.core.geometry.boxes_overlap`) on the survivors.
+(:func:`~rogctl.core.geometry.obb_apart`, the test behind
+:func:`~rogctl.core.geometry.boxes_overlap`) on the survivors.
 
 Frame convention: rollout frame ``k`` (0-based) is the state *after* ``k + 1`` steps, i.e. at time
 ``(k + 1) · dt``; a collision "at frame k" is an overlap of the boxes at that time.
@@ -24,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rogctl.core.control import ControllerState, DrivingController, LongitudinalParams, PIDState
-from rogctl.core.geometry import Box, make_boxes
-from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, actor_step
+from rogctl.core.control import ControllerState, DrivingController
+from rogctl.core.geometry import PREFILTER_SLACK_M, Box, PathTable, make_boxes, obb_apart
+from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, actor_step, ego_pose_step, ego_speed_step
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 
 # ------------------------------------------------------------------------------------------ config
@@ -103,56 +104,6 @@ class EgoRollout:
         return EgoRollout(self.poses[:, :horizon], self.speeds[:, :horizon], self.controls[:, :horizon], self.initial_state)
 
 
-_RAD_TO_ERROR = 180.0 / np.pi / 90.0  # LateralController: heading error in degrees / 90
-
-
-def _pid_window(state: PIDState) -> tuple[np.ndarray, int]:
-    """The (batch 1) error window with its unfilled (older than ``count``) entries zeroed, and the count
-    — what ``take(np.zeros(B, int))`` replicates for every candidate."""
-    assert state.window.shape[0] == 1, "a rollout continues one controller: pass a batch-1 state"
-    size = state.window.shape[1]
-    count = int(state.count[0])
-    window = state.window[0] * (np.arange(size) >= size - count)
-    return window, count
-
-
-def _speed_profile(v0: float, v_target: float, allow_brake: bool, window: np.ndarray, count: int,
-                   horizon: int, lon: LongitudinalParams, params: EgoParams, dt: float) -> list[tuple]:
-    """The longitudinal half of the rollout for one (target speed, brake mode), in scalar arithmetic.
-
-    The brake rule, the throttle PID (``LongitudinalController`` / ``pid_step``) and the speed update of
-    :func:`ego_step` depend on speed, target and PID window only — never on the path or the steering —
-    so candidates that share a target speed share one speed profile, and a handful of scalar loops is
-    cheaper than numpy calls. Returns H tuples (throttle, brake, speed at the start of the step, the mean
-    speed :func:`ego_step` integrates positions with, speed after the step)."""
-    size = len(window)
-    errors = [float(e) for e in window]  # unfilled entries are zero
-    running = sum(errors)
-    v = float(v0)
-    brake_target = v_target < lon.target_brake_speed
-    rho_v = lon.brake_ratio * v_target
-    out = []
-    for _ in range(horizon):
-        brake = brake_target or v > rho_v
-        delta = min(max(v_target - v, 0.0), lon.clip_delta)
-        prev = errors[-1]
-        running += delta - errors[0]
-        errors = errors[1:] + [delta]
-        count = min(count + 1, size)
-        pid = lon.kp * delta
-        if count >= 2:
-            pid += lon.ki * (running / count) + lon.kd * (delta - prev)
-        throttle = 0.0 if brake else min(max(pid, 0.0), lon.clip_throttle)
-        brake = brake and allow_brake
-        accel = params.brake_accel if brake else params.throttle_accel * throttle - params.drag * v
-        v_raw = v + accel * dt
-        v_next = max(0.0, v_raw)
-        moving_dt = v / max(-accel, 1e-9) if v_raw < 0.0 else dt  # a stop within the step ends it early
-        out.append((throttle, float(brake), v, 0.5 * (v + v_next) * moving_dt / dt, v_next))
-        v = v_next
-    return out
-
-
 def ego_rollout(
     state: np.ndarray,
     paths: np.ndarray,
@@ -180,24 +131,33 @@ def ego_rollout(
         horizon: H frames.
         controller_state: the sim ego's controller windows (batch 1); replicated for every candidate
             (``take(np.zeros(B, int))``), so each rollout continues where the deployed controller stands.
-        controller: the shared :class:`DrivingController` (its parameters are used).
+        controller: the shared :class:`DrivingController`.
         allow_brake: ``(B,)`` or scalar. False → PDM-Lite's throttle-only forecast: the brake command is
             forced to 0 (the throttle PID still runs and gives no throttle when the brake rule fires,
             so the ego coasts on drag).
     Returns:
         :class:`EgoRollout` with ``(B, H, ...)`` arrays.
 
-    This is :meth:`DrivingController.controls` followed by :func:`ego_step`, frame by frame, written
-    out for speed — a numpy call costs about a microsecond whatever the batch, so the number of calls
-    per frame is the cost:
+    Frame by frame this is :meth:`DrivingController.controls` followed by :func:`ego_step` — the same
+    functions, called in an order that avoids repeated work (a numpy call costs about a microsecond
+    whatever the batch, so the number of calls per frame is the cost):
 
-    - the longitudinal half (brake rule, throttle PID, speed update) does not depend on the path, so it
-      runs once per distinct (target speed, brake mode) in scalar arithmetic (:func:`_speed_profile`);
-    - arc lengths, segment tables and search offsets are computed once per call (once per shared path);
-    - the closest-point search runs in a window of segments around the previous frame's projection (the
-      ego moves less than the window per frame) instead of over the whole path. This equals the
-      controller's global search except on a path that comes back within reach of the ego, which a
-      20–100 m path window never does.
+    1. the longitudinal half — :class:`LongitudinalController` and :func:`ego_speed_step` — depends on
+       speed, target and PID window only, never on the path or the steering, so it runs once per
+       distinct (target speed, brake mode), a handful of rows, and on Python floats: that plain-
+       arithmetic code takes floats as well as arrays, and a numpy call would cost ten times the
+       arithmetic;
+    2. the paths are tabulated once (:class:`PathTable`), and the first search starts at each path's
+       vertex nearest to the ego;
+    3. the lateral half — :meth:`LateralController.step` and :func:`ego_pose_step` — runs on all B
+       candidates; the closest-point search looks at five segments around where the ego is expected
+       (the last projection plus the distance it travels in the frame), sliding on while the closest
+       one is at the window's edge. That is the controller's global search whenever the global
+       closest point lies in the valley of the distance the search follows, which it always did in
+       tests and benchmarks except behind a Local-Shift of more than ~2.5 m over its 2 m ease: there
+       the ramp's far side comes as close as its near side, the controller's projection jumps ahead
+       and the rollout's follows a few frames later (≤ ~0.1 m of position; the inlined rollout this
+       replaced had the same limit).
 
     ``tests/test_rollout.py`` pins this function to :meth:`DrivingController.controls` + :func:`ego_step`
     and to the simulated ego.
@@ -215,114 +175,49 @@ def ego_rollout(
     if B == 0 or H == 0:
         return EgoRollout(np.empty((B, H, 3)), np.empty((B, H)), np.empty((B, H, 3)), state)
     cs = controller_state if controller_state is not None else controller.initial_state(1)
-    lat_p, lon_p = controller.lateral.params, controller.longitudinal.params
+    assert len(cs.lateral.total) == len(cs.longitudinal.total) == 1, "a rollout continues one controller: pass a batch-1 state"
+    lateral, longitudinal = controller.lateral, controller.longitudinal
 
-    # --- 1. the speed profile of every distinct (target speed, brake mode) -----------------------------
-    lon_w, lon_n = _pid_window(cs.longitudinal)
+    # --- 1. the speed profile of every distinct (target speed, brake mode), in Python floats ------------
     keys = list(zip(v_t.tolist(), allow.tolist()))
     distinct = list(dict.fromkeys(keys))
-    profiles = np.array([_speed_profile(state[State.SPEED], vt, al, lon_w, lon_n, H, lon_p, params, dt) for vt, al in distinct])
     which = np.array([distinct.index(key) for key in keys]) if len(distinct) > 1 else np.zeros(B, dtype=np.int64)
-    throttle, brake, v_start, v_mean, v_next = profiles[which].transpose(2, 1, 0)  # (H, B) each
-    lookahead = np.floor(np.clip(lat_p.speed_scale * v_start * 3.6 + lat_p.speed_offset, lat_p.min_points, lat_p.max_points)) * lat_p.spacing_m
-    step_m = v_mean * dt
+    brake_below = longitudinal.params.target_brake_speed
+    lon0, v0 = cs.longitudinal.row(0), float(state[State.SPEED])
+    profiles = []  # per profile and frame: throttle, brake, speed at the start, distance [m], speed at the end
+    for v_target, allow_d in distinct:
+        v, lon, frames = v0, lon0, []
+        for _ in range(H):
+            throttle, brake, lon = longitudinal(v, v_target, lon, brake_below)
+            brake = brake * allow_d
+            v_next, step_m = ego_speed_step(v, throttle, brake, dt, params)
+            frames.append((throttle, brake, v, step_m, v_next))
+            v = v_next
+        profiles.append(frames)
+    throttle, brake, v_start, distance, v_next = np.array(profiles)[which].transpose(2, 1, 0)  # (H, B) each
 
-    # --- 2. once per call: per-path tables in a padded "block" layout --------------------------------
-    # Path g owns Q entries from blk = g·Q; entry off + i holds vertex i (the others hold far-away
-    # vertices that never win the nearest-vertex search); the segments before and after vertex entry f
-    # are at entries f − 1 and f (the first and last segment repeat at the ends). The padding lets the
-    # search window slide and the look-ahead index run without any clipping.
-    zp = paths[..., 0] + 1j * paths[..., 1]  # (G, P)
-    ab = zp[:, 1:] - zp[:, :-1]  # (G, P-1)
-    cum = np.zeros((G, P))
-    np.cumsum(np.abs(ab), axis=1, out=cum[:, 1:])  # arc_length(paths)
-    mean_seg = max(float(cum[:, -1].min()) / (P - 1), 1e-3)
-    back = 3  # search window: from 3 vertices behind the last one to the farthest the ego gets in a
-    W = int(np.ceil(float(step_m.max()) / (0.7 * mean_seg))) + back + 3  # frame at 0.7× spacing
-    off = back + 1
-    Q = off + P + W
-    inner = slice(off, off + P - 1)  # entries of segments 0 … P-2
+    # --- 2. the paths, tabulated once ---------------------------------------------------------------------
+    lookahead = lateral.lookahead_m(v_start)  # (H, B)
+    window = np.arange(-2, 3)  # segment rows searched around the one the ego is expected on
+    reach = lateral.max_lookahead_m + float(distance.max())
+    table = PathTable(paths, rows=path_index, pad=len(window), reach_m=reach)
+    xy0 = state[State.X] + 1j * state[State.Y]
+    hint = table.nearest_vertex_row(xy0)
 
-    def table(values, first, last, fill):
-        out = np.full((G, Q), fill, dtype=values.dtype)
-        out[:, inner], out[:, off - 1], out[:, off + P - 1] = values, first, last
-        return out.ravel()
-
-    tab_a = table(zp[:, :-1], zp[:, 0], zp[:, -2], 0.0)
-    tab_ab = table(ab, ab[:, 0], ab[:, -1], 1.0)
-    tab_abc = tab_ab.conj()
-    len2 = np.maximum(ab.real**2 + ab.imag**2, 1e-12)
-    seg_len = np.sqrt(len2)
-    tab_inv = table(1.0 / len2, 1.0 / len2[:, 0], 1.0 / len2[:, -1], 1.0)
-    tab_len = table(seg_len, seg_len[:, 0], seg_len[:, -1], 0.0)
-    tab_cum0 = table(cum[:, :-1], cum[:, 0], cum[:, -2], 0.0)
-    inv_dcum = 1.0 / np.maximum(cum[:, 1:] - cum[:, :-1], 1e-9)
-    tab_inv_dcum = table(inv_dcum, inv_dcum[:, 0], inv_dcum[:, -1], 1.0)
-    vert = np.full((G, Q), 1e12 + 0j)
-    vert[:, off : off + P] = zp
-    tab_vert = vert.ravel()
-    # Look-ahead interpolation (interpolate_path): one batched searchsorted over all paths' arc
-    # lengths, path g's living in [g·span, g·span + span/2); searchsorted index i (≥ 1) → segment i − 1.
-    lookahead_max = lat_p.max_points * lat_p.spacing_m
-    span = 2.0 * (float(cum[:, -1].max()) + lookahead_max + 1.0)
-    cum_search = (cum + (np.arange(G) * span)[:, None]).ravel()
-    s_off = path_index * span
-    blk = path_index * Q
-    i_off = blk + off - 1 - path_index * P
-    i_max = blk + off + P - 2  # entry of the last segment
-    win = np.arange(W)[None, :] - back
-    # First projection: the nearest vertex over the whole path.
-    f = (np.abs(zp - (state[0] + 1j * state[1])).argmin(1) + off)[path_index] + blk
-    yaw_gain = step_m / params.rear_wb
-
-    # --- 3. the lateral half, frame by frame --------------------------------------------------------
-    lat_w, lat_n = _pid_window(cs.lateral)
-    errors = [np.full(B, e) for e in lat_w]  # the lateral window, oldest first
-    running = np.full(B, float(lat_w.sum()))
-    size = len(errors)
-    k_beta = params.rear_wb / (params.front_wb + params.rear_wb)
-    rows = np.arange(B)
-    pair = np.array([-1, 0])
-    z = np.full(B, state[0] + 1j * state[1])
-    yaw = np.full(B, state[2])
-    zs, yaws, steers = [], [], []
+    # --- 3. the lateral half, frame by frame ------------------------------------------------------------
+    lat = cs.lateral.take(np.zeros(B, dtype=np.int64))
+    xy = np.full(B, xy0)
+    yaw = np.full(B, state[State.YAW])
+    xys, yaws, steers = [], [], []
     for k in range(H):
-        # 3a. project_on_path: the nearest vertex in the window, then the exact foot point on the two
-        # segments that meet there (the closest segment of a dense path touches its closest vertex)
-        jv = f[:, None] + win
-        f = jv[rows, np.abs(z[:, None] - tab_vert[jv]).argmin(1)]
-        e2 = f[:, None] + pair  # (B, 2) block entries of the two segments
-        ap = z[:, None] - tab_a[e2]
-        t = np.minimum(np.maximum((ap * tab_abc[e2]).real * tab_inv[e2], 0.0), 1.0)
-        d = np.abs(ap - t * tab_ab[e2])
-        second = d[:, 1] < d[:, 0]  # argmin: the earlier segment on a tie
-        e = f - 1 + second
-        s = tab_cum0[e] + np.where(second, t[:, 1], t[:, 0]) * tab_len[e]
-        # 3b. the look-ahead point (interpolate_path) and the heading error to it (degrees / 90)
-        s_t = s + lookahead[k]
-        ei = np.minimum(cum_search.searchsorted(s_t + s_off, side="right") + i_off, i_max)
-        target = tab_a[ei] + (s_t - tab_cum0[ei]) * tab_inv_dcum[ei] * tab_ab[ei]
-        w = (target - z) * np.exp(-1j * yaw)  # the look-ahead point in the ego frame
-        error = np.arctan2(w.imag, w.real) * _RAD_TO_ERROR
-        # 3c. the lateral PID (pid_step: integral = mean of the window, whose unfilled entries are 0)
-        prev = errors[-1]
-        running = running + (error - errors[0])
-        errors = errors[1:] + [error]
-        lat_n = min(lat_n + 1, size)
-        steer = lat_p.kp * error
-        if lat_n >= 2:
-            steer = steer + (lat_p.ki * (running / lat_n) + lat_p.kd * (error - prev))
-        steer = np.minimum(np.maximum(steer, -1.0), 1.0)
-        # 3d. the pose update of ego_step (its speed update is in the profile)
-        beta = np.arctan(k_beta * np.tan(params.steer_gain * steer))
-        z = z + step_m[k] * np.exp(1j * (yaw + beta))
-        yaw = yaw + yaw_gain[k] * np.sin(beta)
-        zs.append(z), yaws.append(yaw), steers.append(steer)
-    zs = np.stack(zs, 1)
-    poses = np.stack([zs.real, zs.imag, np.stack(yaws, 1)], -1)
-    speeds = v_next.T.copy()
+        # the hint: where the ego will be on the path next frame (it moves distance[k] in this one)
+        steer, lat, hint = lateral.step(table, xy, yaw, lookahead[k], lat, hint, window, distance[k])
+        xy, yaw = ego_pose_step(xy, yaw, distance[k], steer, params)
+        xys.append(xy), yaws.append(yaw), steers.append(steer)
+    xys = np.stack(xys, 1)
+    poses = np.stack([xys.real, xys.imag, np.stack(yaws, 1)], -1)
     controls = np.stack([throttle.T, brake.T, np.stack(steers, 1)], -1)
-    return EgoRollout(poses, speeds, controls, state)
+    return EgoRollout(poses, v_next.T.copy(), controls, state)
 
 
 # ------------------------------------------------------------------------------------- actor rollout
@@ -478,7 +373,7 @@ def collision_table(
 
     One pass over (candidate, frame, actor): a per-frame bounding circle of all candidates discards
     (frame, actor) pairs that no candidate can reach (the radius pre-filter); the survivors go through
-    the separating-axis test (:func:`obb_overlap`). Actor boxes are used as given
+    the separating-axis test (:func:`~rogctl.core.geometry.obb_apart`). Actor boxes are used as given
     (inflated or not by :func:`actor_rollout`); ``inflate_ego`` applies :func:`ego_inflation` with the
     rollout's initial speed. The actor forecast must cover at least the ego horizon.
     """
@@ -491,7 +386,7 @@ def collision_table(
     assert actors.horizon >= H, (actors.horizon, H)
     fl, fw = ego_inflation(float(ego.initial_state[State.SPEED]), config) if inflate_ego else (1.0, 1.0)
     length, width = ego_length * fl, ego_width * fw
-    ego_r = 0.5 * np.hypot(length, width)
+    ego_r = 0.5 * np.hypot(length, width) + PREFILTER_SLACK_M
     abox = actors.boxes[:, :H]
     # 1. (frame, actor) pairs within reach of any candidate at that frame.
     centre = ego.xy.mean(0)  # (H, 2)
@@ -501,8 +396,15 @@ def collision_table(
     n_idx, t_idx = np.nonzero(near)  # actor-major, frames ascending
     if len(n_idx) == 0:
         return first, last
-    # 2. every candidate against the surviving pairs: the separating-axis test in closed form.
-    hit = obb_overlap(ego.poses[:, t_idx], 0.5 * length, 0.5 * width, abox[n_idx, t_idx])  # (B, K)
+    # 2. every candidate against the surviving pairs: the exact separating-axis test (the ego's cosines
+    # and sines once per (candidate, frame), not per pair).
+    pair = abox[n_idx, t_idx]  # (K, 5)
+    yaw = ego.poses[..., 2]
+    hit = ~obb_apart(
+        pair[:, Box.X] - ego.poses[:, t_idx, 0], pair[:, Box.Y] - ego.poses[:, t_idx, 1],
+        np.cos(yaw)[:, t_idx], np.sin(yaw)[:, t_idx], 0.5 * length, 0.5 * width,
+        np.cos(pair[:, Box.YAW]), np.sin(pair[:, Box.YAW]), 0.5 * pair[:, Box.LENGTH], 0.5 * pair[:, Box.WIDTH],
+    )  # (B, K)  # fmt: skip
     # 3. per actor: first and last overlapping frame (pairs are grouped by actor).
     starts = np.flatnonzero(np.r_[True, n_idx[1:] != n_idx[:-1]])
     cols = n_idx[starts]
@@ -511,28 +413,6 @@ def collision_table(
     first[:, cols] = np.where(f < H, f, -1)
     last[:, cols] = l
     return first, last
-
-
-def obb_overlap(pose: np.ndarray, half_l: float, half_w: float, boxes: np.ndarray) -> np.ndarray:
-    """Separating-axis test of ego boxes at ``pose (B, K, 3)`` against ``boxes (K, 5)`` → ``(B, K)``.
-
-    The 2-D OBB form of :func:`~rogctl.core.geometry.boxes_overlap`'s test: on each of the four box axes
-    the centre distance is compared with the sum of both boxes' projected half-extents (|cos|, |sin| of
-    the relative yaw) — the same separating axes as projecting corners, without building corners, about
-    ten times cheaper on the thousands of close pairs of an Alg. 2 batch. Touching counts as overlap.
-    ``tests/test_rollout.py`` pins it to ``boxes_overlap`` and to shapely."""
-    dx = boxes[:, 0] - pose[..., 0]
-    dy = boxes[:, 1] - pose[..., 1]
-    ca, sa = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-    cb, sb = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
-    bl, bw = 0.5 * boxes[:, 2], 0.5 * boxes[:, 3]
-    c = np.abs(ca * cb + sa * sb)  # |cos(Δyaw)|
-    s = np.abs(sa * cb - ca * sb)  # |sin(Δyaw)|
-    apart = np.abs(dx * ca + dy * sa) > half_l + bl * c + bw * s  # ego heading axis
-    apart |= np.abs(dy * ca - dx * sa) > half_w + bl * s + bw * c  # ego lateral axis
-    apart |= np.abs(dx * cb + dy * sb) > bl + half_l * c + half_w * s  # actor heading axis
-    apart |= np.abs(dy * cb - dx * sb) > bw + half_l * s + half_w * c  # actor lateral axis
-    return ~apart
 
 
 def first_collision(

@@ -1,0 +1,158 @@
+"""Fan-out speed (DESIGN §12): routes/s of ``evaluate`` on the quick ``id`` benchmark with 1 and 2 local
+workers and with Ray on 2 CPUs, in one run, and what the paper profile costs on 2, 32 and 256 cores.
+
+Targets (issue): ≥ 1.8× routes/s from 1 to 2 workers; Ray within 15 % of the local pool. Every run
+pays its own start-up (process pool or Ray instance), as a user does; the three runs must also write
+byte-identical data (provenance and the ``wall_s`` timing column aside).
+
+The paper-profile estimate scales the measured mean per-route cost (core-seconds of one PDM-Lite id
+route, 1 worker) by the route-runs of the study (the Makefile's stages over the paper profile's route
+counts), divided over ``cores`` at the measured 2-worker parallel efficiency, and never below the
+longest measured route per stage (a stage cannot end before its longest route). It is a lower bound:
+student, RoG-Expert and DAgger routes cost more per frame than PDM-Lite, and ``long`` routes are longer.
+Run: ``python benchmarks/scale.py`` (prints JSON; ``main()`` returns the dict).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from rogctl.core.evaluate import EvalConfig, run_evaluate
+from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
+from rogctl.core.sim.world import WorldConfig
+from rogctl.profiles import load_profile
+
+DRIVER = "pdm_lite"
+BENCHMARK = "id"
+TARGET_SPEEDUP = 1.8  # 1 → 2 local workers
+TARGET_RAY_RATIO = 0.85  # Ray routes/s ≥ 85 % of the local pool's
+CORES = (2, 32, 256)
+#: Route-runs of the study per benchmark (Makefile ``study``): train = expert collection + diagnose
+#: (dagger routes) + 7 DAgger runs (RoG infraction & solvability, −expansion ×2, −FoV ×2, PDM-Lite
+#: infraction); id/long/ood = 9 evaluated drivers (pdm_lite, rog and 7 students).
+STUDY_RUNS = {"train": {"collect_expert": 1, "diagnose": 1, "collect_dagger": 7}, "id": 9, "long": 9, "ood": 9}
+
+
+def _data_bytes(path: Path) -> bytes:
+    table = pq.read_table(path)
+    table = table.drop_columns([c for c in ("wall_s",) if c in table.column_names]).replace_schema_metadata(None)
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    return sink.getvalue().to_pybytes()
+
+
+def timed_evaluate(out: Path, profile: dict, workers: int, backend: str = "local") -> tuple[float, list[dict]]:
+    """Wall seconds of one whole ``run_evaluate`` (start-up included) and its route rows."""
+    # as `rogctl evaluate` runs it: no frame cap, the route's time budget ends it
+    cfg = EvalConfig(benchmark=BENCHMARK, driver=DRIVER, out=out, profile=profile, workers=workers, backend=backend,
+                     max_frames=10**9, world=WorldConfig(ego_noise=float(profile["world"]["ego_noise"])))
+    t0 = time.perf_counter()
+    result = run_evaluate(cfg)
+    wall = time.perf_counter() - t0
+    if result.failures:
+        raise RuntimeError(f"{len(result.failures)} route(s) failed, e.g. {result.failures[0].key}: {result.failures[0].error}")
+    return wall, result.routes
+
+
+_BURN = "import time; t = time.perf_counter(); x = sum(i * i % 7 for i in range(8_000_000)); print(time.perf_counter() - t)"
+
+
+def cpu_scaling_control() -> float:
+    """Throughput of 2 concurrent CPU-bound Python processes over 1 on this machine right now (2.0 on
+    two free cores): the ceiling of the 1 → 2 worker speedup, which a busy or shared machine lowers."""
+    run = lambda n: [subprocess.Popen([sys.executable, "-c", _BURN], stdout=subprocess.PIPE, text=True) for _ in range(n)]  # noqa: E731
+    solo = float(run(1)[0].communicate()[0])
+    pair = [float(p.communicate()[0]) for p in run(2)]
+    return 2.0 * solo / max(pair)
+
+
+def paper_estimate(per_route_s: float, longest_route_s: float, efficiency: float) -> dict:
+    """Hours of the paper profile on each of :data:`CORES`: one driver on the id benchmark, and the study."""
+    paper = load_profile("paper")
+    runs = []  # (name, routes) of every sequential stage run
+    for bench in BENCHMARKS:
+        if bench == "train":
+            runs.append(("collect_expert", len(benchmark_routes("train", paper))))
+            runs += [(stage, len(dagger_routes("train", paper))) for stage in ("diagnose", *["collect_dagger"] * STUDY_RUNS["train"]["collect_dagger"])]
+        else:
+            runs += [(f"evaluate_{bench}", len(benchmark_routes(bench, paper)))] * STUDY_RUNS[bench]
+
+    def hours(n_routes: int, cores: int) -> float:
+        return max(n_routes * per_route_s / (cores * efficiency), longest_route_s) / 3600.0
+
+    id_routes = len(benchmark_routes("id", paper))
+    return {
+        "per_route_core_s": round(per_route_s, 2),
+        "longest_route_s": round(longest_route_s, 2),
+        "parallel_efficiency": round(efficiency, 3),
+        "paper_id_routes": id_routes,
+        "paper_study_route_runs": sum(n for _, n in runs),
+        "evaluate_id_one_driver_h": {str(k): round(hours(id_routes, k), 3) for k in CORES},
+        "study_h_lower_bound": {str(k): round(sum(hours(n, k) for _, n in runs), 2) for k in CORES},
+        "assumption": "every route-run costs the measured mean PDM-Lite id route; stages run one after another, each on all cores; finetune not included",
+    }
+
+
+def main() -> dict:
+    profile = load_profile("quick")
+    n_routes = len(benchmark_routes(BENCHMARK, profile))
+    runs = [("local_1", 1, "local"), ("local_2", 2, "local")]
+    has_ray = importlib.util.find_spec("ray") is not None
+    if has_ray:
+        runs.append(("ray_2", 2, "ray"))
+    walls, data, rows = {}, {}, {}
+    load_before = os.getloadavg()[0]  # other processes on the machine skew every timing
+    control_before = cpu_scaling_control()
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, workers, backend in runs:
+            out = Path(tmp) / f"{name}.parquet"
+            walls[name], rows[name] = timed_evaluate(out, profile, workers, backend)
+            data[name] = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
+    control_after = cpu_scaling_control()
+    rps = {name: n_routes / wall for name, wall in walls.items()}
+    speedup = rps["local_2"] / rps["local_1"]
+    route_s = [r["wall_s"] for r in rows["local_1"]]
+    result = {
+        "benchmark": f"quick/{BENCHMARK}",
+        "driver": DRIVER,
+        "routes": n_routes,
+        "cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "load_avg_1min": {"before": round(load_before, 2), "after": round(os.getloadavg()[0], 2)},
+        "cpu_scaling_control": {"before": round(control_before, 2), "after": round(control_after, 2)},  # 2.0 = two free cores
+        "wall_s": {name: round(w, 2) for name, w in walls.items()},
+        # the routes' own driving time in the workers; wall − route_s / workers ≈ start-up + tail
+        "route_s": {name: round(sum(r["wall_s"] for r in rs), 2) for name, rs in rows.items()},
+        "routes_per_s": {name: round(r, 4) for name, r in rps.items()},
+        "speedup_1_to_2": round(speedup, 3),
+        "target_speedup": TARGET_SPEEDUP,
+        "identical_data": all(d == data["local_1"] for d in data.values()),
+    }
+    if has_ray:
+        result["ray_vs_local_2"] = round(rps["ray_2"] / rps["local_2"], 3)
+        result["target_ray_vs_local_2"] = TARGET_RAY_RATIO
+    else:
+        result["ray_vs_local_2"] = None  # the ray extra is not installed: pip install rogctl[ray]
+    per_route = walls["local_1"] / n_routes  # start-up included: what a route costs a 1-worker run
+    result["paper_estimate"] = paper_estimate(per_route, max(route_s), min(1.0, speedup / 2.0))
+    est = result["paper_estimate"]
+    print(
+        f"scale: {rps['local_1']:.3f} → {rps['local_2']:.3f} routes/s (×{speedup:.2f}, target ×{TARGET_SPEEDUP}); "
+        + (f"Ray {result['ray_vs_local_2']:.2f} of the local pool; " if has_ray else "Ray not installed; ")
+        + f"paper id, one driver: {est['evaluate_id_one_driver_h']} h; paper study ≥ {est['study_h_lower_bound']} h on {list(CORES)} cores",
+        flush=True,
+    )
+    return result
+
+
+if __name__ == "__main__":
+    print(json.dumps(main(), indent=2))

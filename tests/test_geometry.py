@@ -1,0 +1,184 @@
+"""Geometry (DESIGN §6): the separating-axis test pinned to shapely, and polyline projection/interpolation
+(one implementation, :class:`PathTable`, behind the controllers, the route and the experts)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rogctl.core.geometry import (
+    PathTable,
+    arc_length,
+    as_complex,
+    box_corners,
+    boxes_overlap,
+    interpolate_path,
+    obb_apart,
+    project_on_path,
+    separating_axis_overlap,
+)
+
+# ------------------------------------------------------------------------------- separating axes
+
+
+def random_boxes(rng, n):
+    return np.column_stack([rng.uniform(-6, 6, (n, 2)), rng.uniform(0.3, 9, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+
+
+def test_separating_axis_agrees_with_shapely_on_random_boxes():
+    rng = np.random.default_rng(42)
+    a, b = random_boxes(rng, 4000), random_boxes(rng, 4000)
+    ours = boxes_overlap(a, b)
+    theirs = shapely.intersects(shapely.polygons(box_corners(a)), shapely.polygons(box_corners(b)))
+    assert 0.1 < ours.mean() < 0.9  # both outcomes are well represented
+    np.testing.assert_array_equal(ours, theirs)
+    np.testing.assert_array_equal(separating_axis_overlap(a, b), theirs)  # without the radius pre-filter
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(-8, 8), st.floats(-8, 8), st.floats(0.2, 8), st.floats(0.2, 8), st.floats(-4, 4),
+    st.floats(0.2, 8), st.floats(0.2, 8), st.floats(-4, 4),
+)
+def test_separating_axis_agrees_with_shapely(x, y, la, wa, ya, lb, wb, yb):
+    a, b = np.array([0.0, 0.0, la, wa, ya]), np.array([x, y, lb, wb, yb])
+    pa, pb = shapely.Polygon(box_corners(a)), shapely.Polygon(box_corners(b))
+    if pa.distance(pb) < 1e-7 and not pa.intersects(pb) or 0 < pa.intersection(pb).area < 1e-9:
+        return  # grazing contact: a matter of rounding either way
+    assert bool(boxes_overlap(a, b)) == pa.intersects(pb)
+
+
+@pytest.mark.parametrize("size", [1.0, 4.25, 7.3])
+def test_boxes_touching_corner_to_corner_overlap(size):
+    """Their half-diagonals sum to exactly the centre distance: the radius pre-filter must keep them."""
+    a = np.array([0.0, 0.0, size, size, 0.0])
+    b = np.array([size, size, size, size, 0.0])
+    assert shapely.Polygon(box_corners(a)).intersects(shapely.Polygon(box_corners(b)))
+    assert bool(boxes_overlap(a, b))
+
+
+def test_precomputed_trig_form_equals_boxes_overlap():
+    """collision_table's call: ego cosines/sines per (candidate, frame), scalar half-extents."""
+    rng = np.random.default_rng(7)
+    B, K, L, W = 6, 3000, 4.9, 2.1
+    pose = np.column_stack([rng.uniform(-6, 6, (B * K, 2)), rng.uniform(-np.pi, np.pi, B * K)]).reshape(B, K, 3)
+    boxes = random_boxes(rng, K)
+    hit = ~obb_apart(
+        boxes[:, 0] - pose[..., 0], boxes[:, 1] - pose[..., 1], np.cos(pose[..., 2]), np.sin(pose[..., 2]), 0.5 * L, 0.5 * W,
+        np.cos(boxes[:, 4]), np.sin(boxes[:, 4]), 0.5 * boxes[:, 2], 0.5 * boxes[:, 3],
+    )  # fmt: skip
+    ego = np.concatenate([pose[..., :2], np.full((B, K, 1), L), np.full((B, K, 1), W), pose[..., 2:]], -1)
+    np.testing.assert_array_equal(hit, boxes_overlap(ego, boxes[None]))
+    assert 0.1 < hit.mean() < 0.9
+
+
+@pytest.mark.parametrize("shape", [(), (0,), (5,), (3, 4)])
+def test_boxes_overlap_keeps_batch_shape(shape):
+    rng = np.random.default_rng(1)
+    a = random_boxes(rng, int(np.prod(shape))).reshape(shape + (5,))
+    assert boxes_overlap(a, a).shape == shape and boxes_overlap(a, a).all()
+
+
+# ------------------------------------------------------------------------------------- polylines
+
+
+def wiggly_paths(rng, n, points=300, spacing=0.1):
+    """Smooth random polylines ``(n, points, 2)`` with roughly ``spacing`` [m] between points."""
+    heading = np.cumsum(rng.normal(0.0, 0.02, (n, points - 1)), axis=1) + rng.uniform(-np.pi, np.pi, (n, 1))
+    steps = spacing * rng.uniform(0.7, 1.3, (n, points - 1, 1)) * np.stack([np.cos(heading), np.sin(heading)], -1)
+    return np.concatenate([np.zeros((n, 1, 2)), np.cumsum(steps, axis=1)], axis=1) + rng.uniform(-50, 50, (n, 1, 2))
+
+
+def test_projection_agrees_with_shapely():
+    rng = np.random.default_rng(3)
+    paths = wiggly_paths(rng, 40)
+    points = paths[:, 150] + rng.normal(0.0, 1.5, (40, 2))
+    s, d, seg = project_on_path(paths, points)
+    lines = shapely.linestrings(paths)
+    np.testing.assert_allclose(s, shapely.line_locate_point(lines, shapely.points(points)), atol=1e-9)
+    np.testing.assert_allclose(np.abs(d), shapely.distance(lines, shapely.points(points)), atol=1e-9)
+    cum = arc_length(paths)
+    rows = np.arange(40)
+    assert np.all((cum[rows, seg] <= s + 1e-9) & (s <= cum[rows, seg + 1] + 1e-9))
+
+
+def test_lateral_offset_is_signed_distance_to_closest_segment():
+    path = np.array([[[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]]])
+    cases = {  # point: (s, d)
+        (5.0, 2.0): (5.0, 2.0),  # left of the path: positive
+        (15.0, -3.0): (15.0, -3.0),  # right: negative
+        (25.0, 4.0): (20.0, np.hypot(5.0, 4.0)),  # beyond the end: the distance to the end point
+        (25.0, -4.0): (20.0, -np.hypot(5.0, 4.0)),
+    }
+    for (x, y), (s_exp, d_exp) in cases.items():
+        s, d, _ = project_on_path(path, np.array([[x, y]]))
+        assert s[0] == pytest.approx(s_exp) and d[0] == pytest.approx(d_exp), (x, y)
+
+
+@pytest.mark.parametrize("point,s_exp,d_exp", [((15.0, 0.0), 10.0, 5.0), ((-3.0, 0.0), 0.0, 3.0)])
+def test_point_on_the_lines_extension_keeps_its_distance(point, s_exp, d_exp):
+    """Beyond either end, straight ahead on the line: neither side, so it counts as left (it used to get 0)."""
+    s, d, seg = project_on_path(np.array([[[0.0, 0.0], [5.0, 0.0], [10.0, 0.0]]]), np.array([point]))
+    assert s[0] == pytest.approx(s_exp) and d[0] == pytest.approx(d_exp)
+    assert seg[0] == (1 if s_exp > 0 else 0)
+
+
+def test_route_project_reports_a_point_past_the_route_end_as_off_route():
+    from rogctl.core.sim import networks
+    from rogctl.core.sim.route import RouteLeg, build_route
+
+    net, _ = networks.straight_road(2, 300.0, 4.0, 15.0)
+    route = build_route(net, [RouteLeg(("a", "b", 0), 50.0, 150.0)])
+    end, heading = route.points[-1], route.heading[-1]
+    ahead = end + 30.0 * np.array([np.cos(heading), np.sin(heading)])
+    s, lateral = route.project(ahead, route.length_m - 5.0)
+    assert s == pytest.approx(route.length_m) and lateral == pytest.approx(30.0, abs=1e-6)
+    on_route = route.points[len(route.points) // 2] + 1.5 * np.array([-np.sin(route.heading[0]), np.cos(route.heading[0])])
+    s, lateral = route.project(on_route, route.length_m / 2)
+    assert s == pytest.approx(route.s[len(route.points) // 2], abs=1e-6) and lateral == pytest.approx(1.5, abs=1e-6)
+
+
+def test_windowed_search_follows_the_global_one():
+    """A point walking along each path: the hinted, sliding-window search equals the global search."""
+    rng = np.random.default_rng(5)
+    paths = wiggly_paths(rng, 12, points=400)
+    table = PathTable(paths, pad=4)
+    window = np.arange(-2, 3)
+    _, hint = table.project(as_complex(paths[:, 5]))
+    for k in range(10, 390, 7):  # jumps of 7 points: the window has to slide
+        z = as_complex(paths[:, k] + rng.normal(0.0, 0.8, (12, 2)))
+        s_glob, row_glob = table.project(z)
+        s_win, hint = table.project(z, hint, window)
+        np.testing.assert_array_equal(hint, row_glob)
+        np.testing.assert_array_equal(s_win, s_glob)
+
+
+def test_interpolation_extends_the_end_segments():
+    path = np.array([[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]])
+    s = np.array([[-2.0, 0.0, 5.0, 10.0, 15.0, 20.0, 23.0]])
+    expected = [[-2.0, 0.0], [0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [10.0, 5.0], [10.0, 10.0], [10.0, 13.0]]
+    np.testing.assert_allclose(interpolate_path(path, s)[0], expected, atol=1e-12)
+
+
+def test_path_table_queries_share_paths():
+    """Queries on shared paths (rows) answer like one table per query."""
+    rng = np.random.default_rng(8)
+    paths = wiggly_paths(rng, 3)
+    rows = np.array([2, 0, 0, 1, 2])
+    z = as_complex(paths[rows, 100] + rng.normal(0.0, 0.5, (5, 2)))
+    s = np.array([3.0, 7.5, 29.0, 31.0, 12.0])
+    shared = PathTable(paths, rows=rows)
+    own = PathTable(paths[rows])
+    np.testing.assert_array_equal(shared.project(z)[0], own.project(z)[0])
+    np.testing.assert_array_equal(shared.point_at(s), own.point_at(s))
+
+
+@pytest.mark.parametrize("batch", [0, 1, 4])
+def test_polyline_functions_keep_batch_shape(batch):
+    paths = wiggly_paths(np.random.default_rng(2), batch)
+    s, d, seg = project_on_path(paths, np.zeros((batch, 2)))
+    assert s.shape == d.shape == seg.shape == (batch,)
+    assert interpolate_path(paths, np.ones((batch, 3))).shape == (batch, 3, 2)

@@ -1,0 +1,178 @@
+"""The one fan-out (core/parallel.py): the same results in-process, in a process pool and on Ray;
+a raising or dying worker costs only its own route; an interrupt stops the workers; and collect and
+evaluate write byte-identical data whatever the backend and worker count (DESIGN §12)."""
+
+from __future__ import annotations
+
+import importlib.util
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from rogctl.cli import main
+from rogctl.core.parallel import BackendError, run_tasks
+
+TINY = str(Path(__file__).parent / "data" / "tiny.toml")
+HAS_RAY = importlib.util.find_spec("ray") is not None
+needs_ray = pytest.mark.skipif(not HAS_RAY, reason="the ray extra is not installed (pip install rogctl[ray])")
+BACKENDS = [("local", 1), ("local", 2), pytest.param("ray", 2, marks=needs_ray)]
+
+
+@dataclass(frozen=True)
+class Square:
+    """A picklable task: ``x → x²``; raises on ``fail_on``, kills its worker process on ``die_on``."""
+
+    fail_on: tuple[int, ...] = ()
+    die_on: tuple[int, ...] = ()
+    sleep_s: float = 0.0
+
+    def __call__(self, x: int) -> int:
+        time.sleep(self.sleep_s)
+        if x in self.die_on:
+            os._exit(3)
+        if x in self.fail_on:
+            raise ValueError(f"route {x} is broken\nsecond line")
+        return x * x
+
+
+@pytest.fixture
+def ray_sees_tests(monkeypatch):
+    """Ray workers import this module by name: put the tests folder on their path (spawn does it by itself)."""
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]))
+
+
+def fan_out(task, items, workers, backend="local"):
+    results = {}
+    failures = run_tasks(task, items, key=str, on_result=results.__setitem__, workers=workers, backend=backend)
+    return results, failures
+
+
+@pytest.mark.parametrize("backend,workers", BACKENDS[:2])  # Ray: in the next test, one Ray start less
+def test_every_backend_returns_every_result_to_the_parent(backend, workers):
+    results, failures = fan_out(Square(), range(5), workers, backend)
+    assert results == {str(x): x * x for x in range(5)} and failures == []
+
+
+@pytest.mark.parametrize("backend,workers", BACKENDS)
+def test_raising_route_is_recorded_and_the_others_finish(backend, workers, ray_sees_tests):
+    results, failures = fan_out(Square(fail_on=(2,)), range(5), workers, backend)
+    assert sorted(results) == ["0", "1", "3", "4"]
+    assert [f.key for f in failures] == ["2"]
+    assert failures[0].error == "ValueError: route 2 is broken second line"  # one line
+    assert "Traceback" in failures[0].detail and "route 2 is broken" in failures[0].detail
+
+
+def test_dead_worker_costs_only_the_routes_in_flight():
+    results, failures = fan_out(Square(die_on=(1,), sleep_s=0.05), range(6), workers=2)
+    failed = {f.key for f in failures}
+    assert "1" in failed and all("worker process died" in f.error for f in failures)
+    assert set(results) | failed == {str(x) for x in range(6)} and len(results) >= 4  # a new pool took over
+
+
+def test_interrupt_stops_the_pool_workers():
+    def interrupt(key, value):
+        raise KeyboardInterrupt
+
+    started = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        run_tasks(Square(sleep_s=2.0), range(8), key=str, on_result=interrupt, workers=2)
+    assert time.perf_counter() - started < 15.0  # did not wait for the queued routes
+    assert mp.active_children() == []
+
+
+@pytest.mark.parametrize(
+    "kwargs,needle",
+    [
+        (dict(backend="dask"), "unknown backend 'dask'"),
+        (dict(address="127.0.0.1:6379"), "--address applies to --backend ray only"),
+        (dict(workers=0), "--workers 0"),
+    ],
+)
+def test_bad_backend_options_are_refused_before_any_work(kwargs, needle):
+    ran = []
+    with pytest.raises(BackendError, match=needle):
+        run_tasks(ran.append, [1], key=str, on_result=lambda k, v: None, **kwargs)
+    assert ran == []
+
+
+@needs_ray
+@pytest.mark.parametrize("address,needle", [("127.0.0.1:1", "cannot reach the Ray cluster at 127.0.0.1:1"), ("my-cluster", "expected HOST:PORT")])
+def test_ray_address_nothing_listens_on_is_refused_in_seconds(address, needle):
+    started = time.perf_counter()
+    with pytest.raises(BackendError, match=needle):
+        run_tasks(Square(), [1], key=str, on_result=lambda k, v: None, backend="ray", address=address)
+    assert time.perf_counter() - started < 15.0  # ray.init alone would retry for minutes
+
+
+def test_ray_backend_without_ray_says_how_to_install_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(BackendError, match=r"pip install rogctl\[ray\]"):
+        run_tasks(Square(), [1], key=str, on_result=lambda k, v: None, backend="ray")
+
+
+# ------------------------------------------------------------------------------------------------------
+# determinism through the CLI on the tiny profile
+# ------------------------------------------------------------------------------------------------------
+def data_bytes(path: Path) -> bytes:
+    """A Parquet artifact's data as bytes: provenance and schema metadata dropped, and ``wall_s``
+    (eval_routes' one timing column), re-encoded the way rogctl writes."""
+    table = pq.read_table(path)
+    if "wall_s" in table.column_names:
+        table = table.drop_columns(["wall_s"])
+    sink = pa.BufferOutputStream()
+    pq.write_table(table.replace_schema_metadata(None), sink, compression="zstd")
+    return sink.getvalue().to_pybytes()
+
+
+def rogctl(*args) -> None:
+    try:
+        main([str(a) for a in args])
+    except SystemExit as exc:
+        assert exc.code in (0, None), f"rogctl {' '.join(map(str, args))} exited {exc.code}"
+
+
+RUNS = {"w1": ["--workers", 1], "w2": ["--workers", 2], "ray": ["--workers", 2, "--backend", "ray"]}
+EVALUATE = ["evaluate", "--driver", "pdm_lite", "--benchmark", "id", "--profile", TINY]
+COLLECT = ["collect", "--driver", "expert", "--profile", TINY, "--max-frames", 120]
+
+
+@pytest.fixture(scope="module")
+def in_process(tmp_path_factory):
+    """The references: evaluate and collect with ``--workers 1`` (in this process), each made on first use."""
+    d = tmp_path_factory.mktemp("w1")
+    made = {}
+
+    def reference(command: list, name: str) -> Path:
+        if name not in made:
+            rogctl(*command, *RUNS["w1"], "--out", d / name)
+            made[name] = d / name
+        return made[name]
+
+    return reference
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("run", ["w2", pytest.param("ray", marks=needs_ray)])
+def test_evaluate_writes_the_same_data_on_every_backend(run, in_process, tmp_path):
+    reference = in_process(EVALUATE, "eval.parquet")
+    rogctl(*EVALUATE, *RUNS[run], "--out", tmp_path / "eval.parquet")
+    for table in ("eval", "eval.events", "eval.frames"):
+        assert data_bytes(reference.with_name(f"{table}.parquet")) == data_bytes(tmp_path / f"{table}.parquet"), table
+    assert pq.read_table(tmp_path / "eval.parquet").num_rows == 2
+    assert not list(tmp_path.glob("*.parts"))
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("run", ["w2", pytest.param("ray", marks=needs_ray)])
+def test_collect_writes_the_same_data_on_every_backend(run, in_process, tmp_path):
+    reference = in_process(COLLECT, "samples.parquet")
+    rogctl(*COLLECT, *RUNS[run], "--out", tmp_path / "samples.parquet")
+    assert data_bytes(reference) == data_bytes(tmp_path / "samples.parquet")
+    assert pq.read_table(tmp_path / "samples.parquet").num_rows > 100
