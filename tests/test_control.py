@@ -85,7 +85,7 @@ def test_hinted_lateral_step_equals_the_whole_path_search():
     lat = LateralController()
     ego = np.array([[0.0, 0.8, 0.1, 12.0]])
     s_sim, s_roll = lat.initial_state(1), lat.initial_state(1)
-    table = PathTable(path[None], pad=5, reach_m=lat.max_lookahead_m + 1.0)
+    table = PathTable(path[None], pad=8, reach_m=lat.max_lookahead_m + 1.0)
     window = np.arange(-2, 3)
     hint = table.nearest_vertex_row(ego[0, 0] + 1j * ego[0, 1])
     for _ in range(60):

@@ -145,7 +145,7 @@ def test_windowed_search_follows_the_global_one():
     """A point walking along each path: the hinted, sliding-window search equals the global search."""
     rng = np.random.default_rng(5)
     paths = wiggly_paths(rng, 12, points=400)
-    table = PathTable(paths, pad=4)
+    table = PathTable(paths, pad=8)
     window = np.arange(-2, 3)
     _, hint = table.project(as_complex(paths[:, 5]))
     for k in range(10, 390, 7):  # jumps of 7 points: the window has to slide

@@ -209,6 +209,12 @@ def _window_edges(size: int) -> np.ndarray:
     return out
 
 
+_SLIDE = 9
+"""Segments a sliding search looks at per slide (:meth:`PathTable.project`): the closest so far, the one
+behind it and 7 more in the direction the distance falls."""
+_SLIDE_AHEAD, _SLIDE_BACK = np.arange(-1, _SLIDE - 1), np.arange(2 - _SLIDE, 2)
+
+
 def _closest(z: np.ndarray, a: np.ndarray, ab: np.ndarray, f: np.ndarray):
     """The closest to points ``z (B,)`` of K candidate segments each, given by start ``a``, direction ``ab``
     and projection factor ``f = conj(ab)/|ab|²`` ``(B, K)`` (complex): ``(column (B,), foot parameter
@@ -252,7 +258,8 @@ class PathTable:
         reach_m: float = 1000.0,
     ):
         """``paths (G, P, 2)`` (P ≥ 2) with arc lengths ``cum (G, P)`` (computed when None); queries on paths
-        ``rows (B,)`` (None: one per path); ``pad`` > the farthest a search window reaches from a segment;
+        ``rows (B,)`` (None: one per path); ``pad`` ≥ the farthest a search reaches from a segment (see
+        :meth:`project`);
         arc-length queries lie at most ``reach_m`` before or past a path's ends."""
         paths = np.ascontiguousarray(paths, dtype=np.float64)
         assert paths.ndim == 3 and paths.shape[1] >= 2 and paths.shape[2] == 2, paths.shape
@@ -309,10 +316,10 @@ class PathTable:
         """Closest points on the queries' paths to points ``z (B,)`` (complex).
 
         Searched: every segment of the path — or, with ``hint (B,)`` segment rows and ``window (W,)`` row
-        offsets (``pad`` > max |offset|), the segments ``hint + window``, each window re-centred while
-        its closest segment is at its edge (the distance may fall further beyond). That is the global
-        answer whenever it lies in the valley of the distance around the hint — always, unless the path
-        comes back within reach of the point. Ties go to the earlier segment.
+        offsets (``pad`` ≥ max(|offset|, 8)), the segments ``hint + window``, the search sliding on while
+        its closest segment is at the edge of what it looked at (the distance may fall further beyond).
+        That is the global answer whenever it lies in the valley of the distance around the hint —
+        always, unless another stretch of the path comes as close. Ties go to the earlier segment.
 
         Returns ``(s (B,) [m], row (B,))``: arc length of the closest point and its segment row (a hint
         for the next search; :meth:`segment_index` gives the index in the path).
@@ -324,18 +331,23 @@ class PathTable:
             s0_length = s0_length[b, j]
             return s0_length.real + t * s0_length.imag, self.first_row + j
         a, ab, f, s0_length = self._search
-        edge_of = _window_edges(len(window))
         idx = hint[:, None] + window
         best, t = _closest(z, a.take(idx), ab.take(idx), f.take(idx))
         row = idx[b, best]
-        edge = edge_of[best]
-        while edge.any():
-            r = np.flatnonzero(edge)
-            idx = row[r, None] + window
-            best, t[r] = _closest(z[r], a.take(idx), ab.take(idx), f.take(idx))
-            row[r] = idx[_arange(len(r)), best]
-            edge = np.zeros(len(z), dtype=bool)
-            edge[r] = edge_of[best]
+        # Where the closest is at the window's edge, the distance may fall further beyond: search on in
+        # that direction, a slide at a time. A slide starts one row behind the closest so far (a row
+        # known to be farther, so only the far edge can be a new edge).
+        edge = _window_edges(len(window))[best]
+        if edge.any():
+            forward = best == len(window) - 1  # each edge row's direction, kept while it slides
+            while edge.any():
+                r = np.flatnonzero(edge)
+                on = forward[r]
+                idx = row[r, None] + np.where(on[:, None], _SLIDE_AHEAD, _SLIDE_BACK)
+                best, t[r] = _closest(z[r], a.take(idx), ab.take(idx), f.take(idx))
+                row[r] = idx[_arange(len(r)), best]
+                edge = np.zeros(len(z), dtype=bool)
+                edge[r] = np.where(on, best == _SLIDE - 1, best == 0)
         s0_length = s0_length.take(row)
         return s0_length.real + t * s0_length.imag, row
 

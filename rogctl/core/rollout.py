@@ -200,7 +200,7 @@ def ego_rollout(
     lookahead = lateral.lookahead_m(v_start)  # (H, B)
     window = np.arange(-2, 3)  # segment rows searched around the one the ego is expected on
     reach = lateral.max_lookahead_m + float(distance.max())
-    table = PathTable(paths, rows=path_index, pad=len(window), reach_m=reach)
+    table = PathTable(paths, rows=path_index, pad=8, reach_m=reach)  # pad: PathTable.project's slides
     xy0 = state[State.X] + 1j * state[State.Y]
     hint = table.nearest_vertex_row(xy0)
 
