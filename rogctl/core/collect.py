@@ -129,6 +129,15 @@ class CollectResult:
     per_scenario: dict[str, int]
 
 
+def _result(out: Path) -> CollectResult:
+    """Samples per scenario type of a finished collection, read from the written artifact."""
+    import polars as pl
+
+    counts = pl.read_parquet(out, columns=["scenario"]).group_by("scenario").len().sort("scenario")
+    per = dict(zip(counts["scenario"].to_list(), counts["len"].to_list()))
+    return CollectResult(out, sum(per.values()), [], per)
+
+
 def run_collect_expert(cfg: CollectConfig, on_route: Callable[[str, int], None] | None = None) -> CollectResult:
     """The pre-training collection over the benchmark's routes, resumable per route."""
     specs = benchmark_routes(cfg.benchmark, cfg.profile)
@@ -149,11 +158,7 @@ def run_collect_expert(cfg: CollectConfig, on_route: Callable[[str, int], None] 
     provenance = build_provenance(list(cfg.command), seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"expert": cfg.expert, "every": cfg.every, **featurizer_metadata(cfg.featurizer)})
     store.assemble("samples", "samples", provenance, cfg.out, [s.route_id for s in specs])
     store.remove()
-    import polars as pl
-
-    counts = pl.read_parquet(cfg.out, columns=["scenario"]).group_by("scenario").len().sort("scenario")
-    per = dict(zip(counts["scenario"].to_list(), counts["len"].to_list()))
-    return CollectResult(cfg.out, sum(per.values()), [], per)
+    return _result(cfg.out)
 
 
 @dataclass(frozen=True)
@@ -210,11 +215,7 @@ def run_collect_dagger(cfg: "DaggerConfig", on_route: Callable[[str, int], None]
     store.assemble("takeovers", "takeovers", provenance, sibling_path(cfg.out, "takeovers"), order)
     store.assemble("samples", "samples", provenance, cfg.out, order)
     store.remove()
-    import polars as pl
-
-    counts = pl.read_parquet(cfg.out, columns=["scenario"]).group_by("scenario").len().sort("scenario")
-    per = dict(zip(counts["scenario"].to_list(), counts["len"].to_list()))
-    return CollectResult(cfg.out, sum(per.values()), [], per)
+    return _result(cfg.out)
 
 
 @dataclass(frozen=True)

@@ -129,9 +129,9 @@ def route_actors(world, actors: ActorArrays, config: PDMLiteConfig, lane_change:
     idx = np.unique(np.r_[idx, min(i1, len(route.s) - 1)])
     if len(idx) < 2:
         idx = np.array([max(len(route.s) - 2, 0), len(route.s) - 1])
-    # The line continues straight beyond both ends of the route window: an actor past the route's end
-    # has its true distance and offset (a projection clamped to an end point would report the offset
-    # of a point on the line's extension as 0 — project_on_path signs it with the cross product).
+    # The line continues straight beyond both ends of the route window, so an actor past the route's
+    # end gets its offset from that extension, not its distance to the route's end point (which is
+    # what project_on_path reports there).
     line = route.points[idx]
     reach = config.leading_range_m + config.trailing_range_m
     head, tail = line[1] - line[0], line[-1] - line[-2]
