@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rogctl.core.kinematics import EGO_PARAMS, actor_step, ego_step
+from rogctl.core.kinematics import EGO_PARAMS, actor_step, actor_steps, ego_step
 
 speeds = st.floats(0.5, 35.0)
 angles = st.floats(-np.pi, np.pi)
@@ -77,3 +77,19 @@ def test_actor_step_matches_highway_env_vehicle(v, accel, steering):
     ours = actor_step(np.array([0.0, 0.0, 0.3, v]), accel, steering, Vehicle.LENGTH)
     np.testing.assert_allclose(ours[:3], [*veh.position, veh.heading], atol=1e-9)
     assert ours[3] == pytest.approx(max(0.0, veh.speed), abs=1e-9)
+
+
+@given(
+    v=st.floats(0.0, 30.0), accel=st.floats(-8, 3), steering=st.floats(-0.5, 0.5),
+    yaw=st.floats(-np.pi, np.pi), steps=st.integers(1, 60),
+)
+@settings(max_examples=60, deadline=None)
+def test_actor_steps_is_the_frame_by_frame_recursion(v, accel, steering, yaw, steps):
+    """All frames at once (running sums) equal ``steps`` single frames to the last bit, stops included."""
+    state = np.array([[3.0, -2.0, yaw, v]])
+    many = actor_steps(state, [accel], [steering], [4.5], steps)
+    s = state[0]
+    for k in range(steps):
+        s = actor_step(s, accel, steering, 4.5)
+        np.testing.assert_array_equal(many[0, k], s)
+    assert (many[0, :, 3] >= 0.0).all()

@@ -242,7 +242,7 @@ def test_vehicles_keep_last_steering_and_acceleration():
     s = a.state
     for k in range(30):
         s = actor_step(s, a.accel, a.steering, a.boxes[:, 2])
-        np.testing.assert_allclose(states[:, k], s, atol=1e-12)
+        np.testing.assert_array_equal(states[:, k], s)  # running sums are the recursion to the last bit
 
 
 def test_static_objects_stay_and_crossing_objects_keep_velocity():

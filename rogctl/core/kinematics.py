@@ -126,6 +126,56 @@ def ego_step(
     return out
 
 
+def actor_steps(
+    state: np.ndarray,
+    accel: np.ndarray,
+    steering: np.ndarray,
+    length: np.ndarray,
+    steps: int,
+    dt: float = DT_S,
+) -> np.ndarray:
+    """Advance background actors ``steps`` frames with highway-env's own vehicle model (``Vehicle.step``)
+    at a constant (acceleration, steering), vectorized over actors and frames.
+
+    Args:
+        state: ``(N, 4)`` x, y, yaw, speed of each actor.
+        accel: ``(N,)`` longitudinal acceleration [m/s²].
+        steering: ``(N,)`` front wheel angle [rad].
+        length: ``(N,)`` vehicle length [m] (the model's wheelbase is half of it).
+        steps: K frames.
+    Returns:
+        ``(N, K, 4)``: the state after 1 … K frames. Speed is clamped at zero: a braking actor stops
+        instead of reversing, which is what our world's actors do too (see ``core/sim/actors.py``).
+
+    Frame k adds ``v_k·(cos, sin)(yaw_k + β)·dt`` to the position and ``v_k·sin β/(L/2)·dt`` to the yaw,
+    and ``a·dt`` to the speed; with (a, β) constant the speeds and the yaw increments are known for all
+    frames at once, so every frame comes out of running sums (``cumsum`` adds in frame order, so this is
+    the frame-by-frame recursion to the last bit; the speed floor commutes with the sums because a
+    negative acceleration keeps a stopped actor at zero).
+    """
+    state = np.asarray(state, dtype=np.float64)
+    N, K = len(state), int(steps)
+    accel = np.broadcast_to(np.asarray(accel, dtype=np.float64), (N,))
+    beta = np.arctan(0.5 * np.tan(np.broadcast_to(np.asarray(steering, dtype=np.float64), (N,))))
+    rate = np.sin(beta) / (0.5 * np.broadcast_to(np.asarray(length, dtype=np.float64), (N,)))
+    increments = np.empty((N, K + 1))
+    increments[:, 0] = state[:, State.SPEED]
+    increments[:, 1:] = (accel * dt)[:, None]
+    speed = np.maximum(0.0, np.cumsum(increments, axis=1))  # (N, K + 1): speed at the start of frame k
+    increments[:, 0] = state[:, State.YAW]
+    increments[:, 1:] = speed[:, :-1] * rate[:, None] * dt
+    yaw = np.cumsum(increments, axis=1)  # (N, K + 1): yaw at the start of frame k
+    direction = yaw[:, :-1] + beta[:, None]
+    out = np.empty((N, K, 4))
+    for column, trig in ((State.X, np.cos), (State.Y, np.sin)):
+        increments[:, 0] = state[:, column]
+        increments[:, 1:] = speed[:, :-1] * trig(direction) * dt
+        out[..., column] = np.cumsum(increments, axis=1)[:, 1:]
+    out[..., State.YAW] = yaw[:, 1:]
+    out[..., State.SPEED] = speed[:, 1:]
+    return out
+
+
 def actor_step(
     state: np.ndarray,
     accel: np.ndarray,
@@ -133,26 +183,11 @@ def actor_step(
     length: np.ndarray,
     dt: float = DT_S,
 ) -> np.ndarray:
-    """Advance background actors with highway-env's own vehicle model (``Vehicle.step``), vectorized.
-
-    Args:
-        state: ``(..., 4)`` x, y, yaw, speed of each actor.
-        accel: ``(...)`` longitudinal acceleration [m/s²].
-        steering: ``(...)`` front wheel angle [rad].
-        length: ``(...)`` vehicle length [m] (the model's wheelbase is half of it).
-    Returns:
-        ``(..., 4)``. Speed is clamped at zero: a braking actor stops instead of reversing, which is
-        what our world's actors do too (see ``core/sim/actors.py``).
-    """
+    """One frame of :func:`actor_steps`: ``state (..., 4)`` → ``(..., 4)`` (accel, steering, length
+    broadcast against ``state[..., 0]``)."""
     state = np.asarray(state, dtype=np.float64)
-    x, y, yaw, v = np.moveaxis(state, -1, 0)
-    beta = np.arctan(0.5 * np.tan(steering))
-    return np.stack(
-        [
-            x + v * np.cos(yaw + beta) * dt,
-            y + v * np.sin(yaw + beta) * dt,
-            yaw + v * np.sin(beta) / (0.5 * np.asarray(length)) * dt,
-            np.maximum(0.0, v + accel * dt),
-        ],
-        axis=-1,
-    )
+    shape = state.shape
+    flat = state.reshape(-1, 4)
+    n = len(flat)
+    args = [np.broadcast_to(np.asarray(x, dtype=np.float64), shape[:-1]).reshape(n) for x in (accel, steering, length)]
+    return actor_steps(flat, *args, 1, dt)[:, 0].reshape(shape)

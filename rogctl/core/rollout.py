@@ -27,7 +27,7 @@ import numpy as np
 
 from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.geometry import PREFILTER_SLACK_M, Box, PathTable, make_boxes, obb_apart
-from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, actor_step, ego_pose_step, ego_speed_step
+from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, actor_steps, ego_pose_step, ego_speed_step
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 
 # ------------------------------------------------------------------------------------------ config
@@ -253,22 +253,16 @@ class ActorRollout:
 
 def forecast_actor_states(actors: ActorArrays, horizon: int, dt: float = DT_S) -> np.ndarray:
     """Non-reactive forecast ``(N, H, 4)`` (x, y, yaw, speed) of every actor, stepped with
-    :func:`actor_step`: vehicles keep their last (steering, acceleration) — exactly what highway-env
-    would do if they kept them; static objects (speed 0) stay; crossing objects keep their velocity
-    (zero steering and acceleration: a straight line along the heading)."""
+    :func:`~rogctl.core.kinematics.actor_steps`: vehicles keep their last (steering, acceleration) —
+    exactly what highway-env would do if they kept them; static objects (speed 0) stay; crossing
+    objects keep their velocity (zero steering and acceleration: a straight line along the heading)."""
     N, H = len(actors), int(horizon)
-    out = np.empty((N, H, 4))
     if N == 0 or H == 0:
-        return out
+        return np.empty((N, H, 4))
     vehicle = actors.kind == ActorKind.VEHICLE
     accel = np.where(vehicle, actors.accel, 0.0)
     steering = np.where(vehicle, actors.steering, 0.0)
-    length = actors.boxes[:, Box.LENGTH]
-    s = actors.state
-    for k in range(H):
-        s = actor_step(s, accel, steering, length, dt)
-        out[:, k] = s
-    return out
+    return actor_steps(actors.state, accel, steering, actors.boxes[:, Box.LENGTH], H, dt)
 
 
 def inflate_actor_boxes(
