@@ -65,37 +65,50 @@ def idm_target_speed(
     """PDM-Lite's IDM target speed towards each of K leaders ``(K,)`` (``_compute_target_speed_idm``).
 
     ``s* = s0 + v·T + v·(v − v_lead) / (2√(a·b))``, ``dv/dt = a·(1 − (v/v_des)^δ − (s*/s)²)`` with the
-    gap ``s = max(0.1, gap + t·v_lead − x)`` closing as the ego advances ``x``, integrated over one
-    frame (PDM-Lite: RK45 to ``idm_t_bound``; here one classical RK4 step). Clipped at 0."""
+    gap ``s = max(0.1, gap + t·v_lead − x)`` closing as the ego advances ``x``, integrated over
+    ``idm_t_bound_s`` (PDM-Lite: RK45 to ``idm_t_bound``; here classical RK4, one step per frame). Clipped
+    at 0. The integration is plain arithmetic: with one leader — the usual case, and always for a red
+    light — it runs on Python floats, ten times cheaper than numpy calls on length-1 arrays."""
     gap_m = np.asarray(gap_m, dtype=np.float64)
     v_lead = np.asarray(v_lead, dtype=np.float64)
     if v_desired < 1e-3:
         return np.zeros_like(gap_m)
     a = config.idm_accel_mps2
     b = config.idm_brake_fast_mps2 if v > config.idm_brake_switch_mps else config.idm_brake_slow_mps2
-    sqrt_ab = 2.0 * np.sqrt(a * b)
+    args = (float(v), float(v_desired), s0_m, headway_s, a, 2.0 * float(np.sqrt(a * b)), config)
+    if len(gap_m) == 1:
+        return np.array([_idm_speed_after(float(gap_m[0]), float(v_lead[0]), *args, maximum=max)])
+    return _idm_speed_after(gap_m, v_lead, *args, maximum=np.maximum)
+
+
+def _idm_speed_after(gap_m, v_lead, v: float, v_desired: float, s0_m: float, headway_s: float, a: float, sqrt_ab: float, config, maximum):
+    """The RK4 integration of :func:`idm_target_speed` for leaders at ``gap_m`` driving ``v_lead``: Python
+    floats with ``maximum=max``, ``(K,)`` arrays with ``maximum=np.maximum``."""
+    min_gap, exponent = config.idm_min_gap_m, config.idm_exponent
+
+    def floor0(x):
+        return maximum(x, 0.0)
 
     def deriv(t, x, vel):
         s_star = s0_m + vel * headway_s + vel * (vel - v_lead) / sqrt_ab
-        s = np.maximum(config.idm_min_gap_m, gap_m + t * v_lead - x)
-        return vel, a * (1.0 - (vel / v_desired) ** config.idm_exponent - (s_star / s) ** 2)
+        s = maximum(gap_m + t * v_lead - x, min_gap)
+        return vel, a * (1.0 - (vel / v_desired) ** exponent - (s_star / s) ** 2)
 
     steps = max(1, int(round(config.idm_t_bound_s / DT_S)))
     h = config.idm_t_bound_s / steps
-    t, x, vel = 0.0, np.zeros_like(gap_m), np.full_like(gap_m, v)
+    t, x, vel = 0.0, 0.0 * gap_m, 0.0 * gap_m + v
     # Classical RK4, one step per frame of the horizon, with the speed held at ≥ 0 in every stage: at a
     # gap near 0.1 m IDM asks for ~10⁴ m/s², and an unclamped explicit stage overshoots to a large
     # negative speed whose (v/v_des)^4 term then flips the result positive.
     for _ in range(steps):
         k1x, k1v = deriv(t, x, vel)
-        k2x, k2v = deriv(t + h / 2, x + h / 2 * k1x, np.maximum(vel + h / 2 * k1v, 0.0))
-        k3x, k3v = deriv(t + h / 2, x + h / 2 * k2x, np.maximum(vel + h / 2 * k2v, 0.0))
-        k4x, k4v = deriv(t + h, x + h * k3x, np.maximum(vel + h * k3v, 0.0))
+        k2x, k2v = deriv(t + h / 2, x + h / 2 * k1x, floor0(vel + h / 2 * k1v))
+        k3x, k3v = deriv(t + h / 2, x + h / 2 * k2x, floor0(vel + h / 2 * k2v))
+        k4x, k4v = deriv(t + h, x + h * k3x, floor0(vel + h * k3v))
         x = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
-        vel = np.maximum(vel + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v), 0.0)
+        vel = floor0(vel + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
         t += h
-    v1 = vel
-    return np.maximum(v1, 0.0)
+    return vel
 
 
 @dataclass(frozen=True)
