@@ -69,6 +69,34 @@ def test_raising_route_is_recorded_and_the_others_finish(backend, workers, ray_s
     assert "Traceback" in failures[0].detail and "route 2 is broken" in failures[0].detail
 
 
+def test_cost_hands_the_costliest_items_out_first():
+    seen = []
+    run_tasks(Square(), [1, 5, 2, 4, 3], key=str, on_result=lambda k, v: seen.append(k), cost=lambda x: {5: 9.0, 4: 9.0}.get(x, x))
+    assert seen == ["5", "4", "3", "2", "1"]  # ties keep the given order
+    seen.clear()
+    run_tasks(Square(), [1, 5, 2], key=str, on_result=lambda k, v: seen.append(k))
+    assert seen == ["1", "5", "2"]  # no cost: as given
+
+
+@pytest.mark.e2e
+def test_pool_run_keeps_route_order_and_records_route_seconds(tmp_path):
+    """With a pool the routes run longest time budget first; the artifact still lists them in route
+    order and records every route's wall seconds in its provenance (the report's cost estimate)."""
+    import json
+
+    from rogctl.core.sim.benchmarks import benchmark_routes, route_budget_s
+    from rogctl.profiles import load_profile
+
+    rogctl(*EVALUATE, *RUNS["w2"], "--out", tmp_path / "eval.parquet")
+    specs = benchmark_routes("id", load_profile(TINY))
+    table = pq.read_table(tmp_path / "eval.parquet")
+    assert table.column("route_id").to_pylist() == [s.route_id for s in specs]
+    provenance = json.loads(table.schema.metadata[b"rogctl.provenance"])
+    walls = provenance["route_wall_s"]
+    assert sorted(walls) == sorted(s.route_id for s in specs) and all(w > 0 for w in walls.values())
+    assert all(route_budget_s(s) > 0 for s in specs)
+
+
 def test_dead_worker_costs_only_the_routes_in_flight():
     results, failures = fan_out(Square(die_on=(1,), sleep_s=0.05), range(6), workers=2)
     failed = {f.key for f in failures}

@@ -4,6 +4,7 @@ a half-written shard is never taken as complete."""
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -84,6 +85,9 @@ def test_sigkill_after_the_first_route_then_rerun_gives_the_uninterrupted_artifa
     assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 0
     assert routes_run == ROUTE_IDS[1:]  # the finished route was not driven again
     assert_same_artifact(out, uninterrupted)
+    # the route finished before the kill keeps its measured seconds (from its marker)
+    provenance = json.loads(pq.read_schema(out).metadata[b"rogctl.provenance"])
+    assert sorted(provenance["route_wall_s"]) == sorted(ROUTE_IDS)
 
 
 @pytest.mark.e2e

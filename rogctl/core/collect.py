@@ -15,10 +15,11 @@ import numpy as np
 
 from rogctl.core.dataset import ShardStore, build_provenance
 from rogctl.core.driver import DriverOutput, make_driver
-from rogctl.core.parallel import TaskFailure, run_tasks
+from rogctl.core.parallel import TaskFailure
 from rogctl.core.policy.featurizer import FeaturizerConfig, featurize, featurizer_metadata
 from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world, dagger_routes
 from rogctl.core.sim.world import World, WorldConfig
+from rogctl.core.stage import StageBackend, assemble_stage, run_route_stage
 
 NAN = float("nan")
 
@@ -142,22 +143,15 @@ def run_collect_expert(cfg: CollectConfig, on_route: Callable[[str, int], None] 
     """The pre-training collection over the benchmark's routes, resumable per route."""
     specs = benchmark_routes(cfg.benchmark, cfg.profile)
     store = ShardStore(cfg.out)
-    done = store.done_routes()
-    todo = [s for s in specs if s.route_id not in done]
-    run_id = f"pretrain-{cfg.profile['name']}"
-
-    def keep(route_id: str, tables: dict) -> None:
-        store.write_route(route_id, {"samples": (tables["samples"], "samples")})
-        if on_route:
-            on_route(route_id, len(tables["samples"]))
-
-    task = PretrainTask(cfg.expert, cfg.every, cfg.max_frames, cfg.world, cfg.featurizer, run_id)
-    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers, backend=cfg.backend, address=cfg.address)
+    task = PretrainTask(cfg.expert, cfg.every, cfg.max_frames, cfg.world, cfg.featurizer, f"pretrain-{cfg.profile['name']}")
+    failures, _ = run_route_stage(
+        specs, task, store, {"samples": "samples"}, StageBackend(cfg.workers, cfg.backend, cfg.address),
+        on_route=(lambda route_id, tables: on_route(route_id, len(tables["samples"]))) if on_route else None, world_config=cfg.world,
+    )
     if failures:
         return CollectResult(cfg.out, 0, failures, {})
     provenance = build_provenance(list(cfg.command), seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"expert": cfg.expert, "every": cfg.every, **featurizer_metadata(cfg.featurizer)})
-    store.assemble("samples", "samples", provenance, cfg.out, [s.route_id for s in specs])
-    store.remove()
+    assemble_stage(store, specs, [("samples", "samples", cfg.out)], provenance)
     return _result(cfg.out)
 
 
@@ -194,27 +188,18 @@ def run_collect_dagger(cfg: "DaggerConfig", on_route: Callable[[str, int], None]
 
     specs = dagger_routes(cfg.benchmark, cfg.profile)
     store = ShardStore(cfg.out)
-    done = store.done_routes()
-    todo = [s for s in specs if s.route_id not in done]
     run_id = f"{cfg.mode}-{cfg.expert}-{cfg.profile['name']}"
-
-    def keep(route_id: str, tables: dict) -> None:
-        store.write_route(route_id, {"samples": (tables["samples"], "samples"), "takeovers": (tables["takeovers"], "takeovers")})
-        if on_route:
-            on_route(route_id, len(tables["samples"]))
-
     task = DaggerTask(str(cfg.model), cfg.mode, cfg.expert, dict(cfg.expert_options), cfg.max_frames, cfg.world, cfg.triggers, run_id)
-    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers, backend=cfg.backend, address=cfg.address)
+    failures, _ = run_route_stage(
+        specs, task, store, {"samples": "samples", "takeovers": "takeovers"}, StageBackend(cfg.workers, cfg.backend, cfg.address),
+        on_route=(lambda route_id, tables: on_route(route_id, len(tables["samples"]))) if on_route else None, world_config=cfg.world,
+    )
     if failures:
         return CollectResult(cfg.out, 0, failures, {})
     header, _ = read_header(cfg.model)
     featurizer = FeaturizerConfig.from_dict(header["featurizer"])
     provenance = build_provenance(list(cfg.command), inputs=[Path(cfg.model)], seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"mode": cfg.mode, "expert": cfg.expert, "expert_options": cfg.expert_options, "triggers": vars(cfg.triggers), **featurizer_metadata(featurizer)})
-    order = [s.route_id for s in specs]
-    # the main file last: once it exists the artifact is whole (a run killed in between resumes)
-    store.assemble("takeovers", "takeovers", provenance, sibling_path(cfg.out, "takeovers"), order)
-    store.assemble("samples", "samples", provenance, cfg.out, order)
-    store.remove()
+    assemble_stage(store, specs, [("takeovers", "takeovers", sibling_path(cfg.out, "takeovers")), ("samples", "samples", cfg.out)], provenance)
     return _result(cfg.out)
 
 

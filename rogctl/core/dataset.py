@@ -470,11 +470,14 @@ class ShardStore:
         route_id: str,
         tables: Mapping[str, tuple[TableLike, str]],
         provenance: Mapping[str, Any] | None = None,
+        marker: Mapping[str, Any] | None = None,
     ) -> None:
-        """Write a route's tables (table name → (rows, schema name)) as shards, then its marker.
+        """Write a route's tables (table name → (rows, schema name)) as shards, then its marker (JSON,
+        with ``marker``'s keys — e.g. the route's wall seconds — besides the route id and tables).
 
         Rewriting a done route first removes its marker, so a crash mid-rewrite leaves it not done.
         """
+        extra = dict(marker or {})
         marker = self.marker_path(route_id)
         marker.unlink(missing_ok=True)
         self.parts_dir.mkdir(parents=True, exist_ok=True)
@@ -482,7 +485,7 @@ class ShardStore:
         for table_name, (rows, schema_name) in tables.items():
             write_table(self.shard_path(route_id, table_name), rows, schema_name, shard_provenance)
         tmp = marker.with_suffix(marker.suffix + ".tmp")
-        tmp.write_text(_provenance_json({"route_id": route_id, "tables": sorted(tables)}))
+        tmp.write_text(_provenance_json(extra | {"route_id": route_id, "tables": sorted(tables)}))
         os.replace(tmp, marker)
 
     def assemble(

@@ -19,9 +19,10 @@ import numpy as np
 import polars as pl
 
 from rogctl.core.dataset import ShardStore, build_provenance
-from rogctl.core.parallel import TaskFailure, run_tasks
+from rogctl.core.parallel import TaskFailure
 from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world, dagger_routes
 from rogctl.core.sim.world import WorldConfig
+from rogctl.core.stage import StageBackend, assemble_stage, run_route_stage
 from rogctl.core.triggers import TriggerConfig
 
 COLLISIONS = ("collision_vehicle", "collision_static", "collision_pedestrian")
@@ -113,18 +114,13 @@ def diagnose_table(df: pl.DataFrame, windows: tuple[int, ...]) -> pl.DataFrame:
 def run_diagnose(cfg: DiagnoseConfig, on_route: Callable[[str, int], None] | None = None) -> DiagnoseResult:
     specs = dagger_routes(cfg.benchmark, cfg.profile)
     store = ShardStore(cfg.out)
-    todo = [s for s in specs if s.route_id not in store.done_routes()]
-
-    def keep(route_id: str, tables: dict) -> None:
-        store.write_route(route_id, {"diagnose": (tables["diagnose"], "diagnose")})
-        if on_route:
-            on_route(route_id, len(tables["diagnose"]))
-
     task = DiagnoseTask(str(cfg.model), tuple(cfg.windows), cfg.post_window, cfg.max_frames, cfg.world)
-    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers, backend=cfg.backend, address=cfg.address)
+    failures, _ = run_route_stage(
+        specs, task, store, {"diagnose": "diagnose"}, StageBackend(cfg.workers, cfg.backend, cfg.address),
+        on_route=(lambda route_id, tables: on_route(route_id, len(tables["diagnose"]))) if on_route else None, world_config=cfg.world,
+    )
     if failures:
         return DiagnoseResult(cfg.out, None, failures)
     provenance = build_provenance(list(cfg.command), inputs=[Path(cfg.model)], profile=cfg.profile["name"], extra={"windows": list(cfg.windows), "post_window": cfg.post_window})
-    store.assemble("diagnose", "diagnose", provenance, cfg.out, [s.route_id for s in specs])
-    store.remove()
+    assemble_stage(store, specs, [("diagnose", "diagnose", cfg.out)], provenance)
     return DiagnoseResult(cfg.out, diagnose_table(pl.read_parquet(cfg.out), cfg.windows), [])

@@ -18,9 +18,10 @@ import numpy as np
 from rogctl.core import metrics
 from rogctl.core.dataset import ShardStore, build_provenance, sibling_path
 from rogctl.core.driver import driver_name, make_driver
-from rogctl.core.parallel import TaskFailure, run_tasks
+from rogctl.core.parallel import TaskFailure
 from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world
 from rogctl.core.sim.world import World, WorldConfig
+from rogctl.core.stage import StageBackend, assemble_stage, run_route_stage
 
 TABLES = {"routes": "eval_routes", "events": "eval_events", "frames": "eval_frames"}
 
@@ -130,29 +131,22 @@ def run_evaluate(cfg: EvalConfig, on_route: Callable[[str, dict], None] | None =
     """Evaluate ``cfg.driver`` on every route of ``cfg.benchmark``; resumable through per-route shards."""
     specs = benchmark_routes(cfg.benchmark, cfg.profile)
     store = ShardStore(cfg.out)
-    done = store.done_routes()
-    todo = [s for s in specs if s.route_id not in done]
+    task = _RouteTask(cfg.driver, cfg.max_frames, cfg.world, dict(cfg.expert_options))
+    failures, skipped = run_route_stage(
+        specs, task, store, TABLES, StageBackend(cfg.workers, cfg.backend, cfg.address),
+        on_route=(lambda route_id, tables: on_route(route_id, tables["routes"][0])) if on_route else None, world_config=cfg.world,
+    )
+    if failures:
+        return EvalResult(cfg.out, [], failures, skipped)
     provenance = build_provenance(
         list(cfg.command), inputs=[Path(cfg.driver)] if cfg.driver.endswith(".pt") else [], seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"benchmark": cfg.benchmark, "driver": cfg.driver, "expert_options": cfg.expert_options}
     )
-
-    def keep(route_id: str, tables: dict) -> None:
-        store.write_route(route_id, {name: (rows, TABLES[name]) for name, rows in tables.items()})
-        if on_route:
-            on_route(route_id, tables["routes"][0])
-
-    task = _RouteTask(cfg.driver, cfg.max_frames, cfg.world, dict(cfg.expert_options))
-    failures = run_tasks(task, todo, key=lambda s: s.route_id, on_result=keep, workers=cfg.workers, backend=cfg.backend, address=cfg.address)
-    if failures:
-        return EvalResult(cfg.out, [], failures, len(specs) - len(todo))
-    order = [s.route_id for s in specs]
-    for name, schema in sorted(TABLES.items(), key=lambda t: t[0] == "routes"):  # main file last: once it exists the artifact is whole
-        store.assemble(name, schema, provenance, sibling_path(cfg.out, name), order)
+    # the main file last: once it exists the artifact is whole
+    outputs = [(name, schema, sibling_path(cfg.out, name)) for name, schema in sorted(TABLES.items(), key=lambda t: t[0] == "routes")]
+    assemble_stage(store, specs, outputs, provenance)
     import pyarrow.parquet as pq
 
-    rows = pq.read_table(cfg.out).to_pylist()
-    store.remove()
-    return EvalResult(cfg.out, rows, [], len(specs) - len(todo))
+    return EvalResult(cfg.out, pq.read_table(cfg.out).to_pylist(), [], skipped)
 
 
 def summarize_routes(rows: list[dict], seed: int = 0) -> dict:

@@ -94,17 +94,24 @@ def run_tasks(
     workers: int = 1,
     backend: str = "local",
     address: str | None = None,
+    cost: Callable[[Any], float] | None = None,
 ) -> list[TaskFailure]:
     """Run ``task`` on every item; call ``on_result(key, result)`` in the parent as each finishes.
 
     At most ``workers`` tasks are in flight (with a Ray ``address``: at least the cluster's CPUs), so
-    an interrupt loses at most that many unfinished routes. Results arrive in completion order; the
-    caller makes the output order-independent (shards assembled in route order). Returns the failures.
+    an interrupt loses at most that many unfinished routes. ``cost(item)``, an estimate of what an item
+    costs, hands the costliest out first (longest processing time first: the run does not end waiting
+    on one long item started last); ties keep the given order. Results arrive in completion order;
+    the caller makes the output order-independent (shards assembled in route order). Returns the
+    failures.
     """
     check_backend(backend, address, workers)
     items = list(items)
     if not items:
         return []
+    if cost is not None:
+        costs = [float(cost(item)) for item in items]
+        items = [items[i] for i in sorted(range(len(items)), key=lambda i: -costs[i])]
     if backend == "ray":
         return _run_ray(task, items, key, on_result, workers, address)
     if workers == 1 or len(items) == 1:

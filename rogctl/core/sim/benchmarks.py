@@ -101,6 +101,12 @@ def dagger_routes(benchmark: str, profile: dict) -> list[RouteSpec]:
     return kept
 
 
+def route_budget_s(spec: RouteSpec, config=None) -> float:
+    """The route's time budget [s] (the most simulated time it can take): a stage's estimate of what a
+    route costs, to hand the longest out first. Builds the scene (10–150 ms), never steps it."""
+    return float(build_route_world(spec, config).time_budget_s)
+
+
 def build_route_world(spec: RouteSpec, config=None):
     """The World of one benchmark route."""
     from rogctl.core.sim.scenarios import build_scenario
