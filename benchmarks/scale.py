@@ -2,8 +2,12 @@
 workers and with Ray on 2 CPUs, in one run, and what the paper profile costs on 2, 32 and 256 cores.
 
 Targets (issue): ≥ 1.8× routes/s from 1 to 2 workers; Ray within 15 % of the local pool. Every run
-pays its own start-up (process pool or Ray instance), as a user does; the three runs must also write
-byte-identical data (provenance and the ``wall_s`` timing column aside).
+pays its own start-up (process pool or Ray instance), as a user does — ``ray_2`` starts and stops a
+local Ray instance (≈ 5–7 s here, against ≈ 20 s of work), ``ray_2_warm`` joins one started before the
+clock runs, as ``--address`` joins a running cluster; all runs must write byte-identical data
+(provenance and the ``wall_s`` timing column aside). ``cpu_scaling_control`` is what two CPU-bound
+processes get from this machine's two cores right now (2.0 when both are free): the ceiling of the
+1 → 2 worker speedup.
 
 The paper-profile estimate scales the measured mean per-route cost (core-seconds of one PDM-Lite id
 route, 1 worker) by the route-runs of the study (the Makefile's stages over the paper profile's route
@@ -109,14 +113,24 @@ def main() -> dict:
     runs = [("local_1", 1, "local"), ("local_2", 2, "local")]
     has_ray = importlib.util.find_spec("ray") is not None
     if has_ray:
-        runs.append(("ray_2", 2, "ray"))
+        runs += [("ray_2", 2, "ray"), ("ray_2_warm", 2, "ray")]
     walls, data, rows = {}, {}, {}
     load_before = os.getloadavg()[0]  # other processes on the machine skew every timing
     control_before = cpu_scaling_control()
     with tempfile.TemporaryDirectory() as tmp:
         for name, workers, backend in runs:
             out = Path(tmp) / f"{name}.parquet"
-            walls[name], rows[name] = timed_evaluate(out, profile, workers, backend)
+            if name == "ray_2_warm":
+                import logging
+
+                import ray
+
+                ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
+            try:
+                walls[name], rows[name] = timed_evaluate(out, profile, workers, backend)
+            finally:
+                if name == "ray_2_warm":
+                    ray.shutdown()
             data[name] = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
     control_after = cpu_scaling_control()
     rps = {name: n_routes / wall for name, wall in walls.items()}
@@ -135,10 +149,13 @@ def main() -> dict:
         "routes_per_s": {name: round(r, 4) for name, r in rps.items()},
         "speedup_1_to_2": round(speedup, 3),
         "target_speedup": TARGET_SPEEDUP,
+        # the speedup over what the machine gave two CPU-bound processes around the runs
+        "speedup_of_machine_ceiling": round(speedup / ((control_before + control_after) / 2.0), 3),
         "identical_data": all(d == data["local_1"] for d in data.values()),
     }
     if has_ray:
         result["ray_vs_local_2"] = round(rps["ray_2"] / rps["local_2"], 3)
+        result["ray_warm_vs_local_2"] = round(rps["ray_2_warm"] / rps["local_2"], 3)
         result["target_ray_vs_local_2"] = TARGET_RAY_RATIO
     else:
         result["ray_vs_local_2"] = None  # the ray extra is not installed: pip install rogctl[ray]
@@ -147,7 +164,7 @@ def main() -> dict:
     est = result["paper_estimate"]
     print(
         f"scale: {rps['local_1']:.3f} → {rps['local_2']:.3f} routes/s (×{speedup:.2f}, target ×{TARGET_SPEEDUP}); "
-        + (f"Ray {result['ray_vs_local_2']:.2f} of the local pool; " if has_ray else "Ray not installed; ")
+        + (f"Ray {result['ray_vs_local_2']:.2f} of the local pool ({result['ray_warm_vs_local_2']:.2f} joining a running instance); " if has_ray else "Ray not installed; ")
         + f"paper id, one driver: {est['evaluate_id_one_driver_h']} h; paper study ≥ {est['study_h_lower_bound']} h on {list(CORES)} cores",
         flush=True,
     )
