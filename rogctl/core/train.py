@@ -284,8 +284,10 @@ def run_finetune(
     if on_start is not None:
         on_start(total_steps)
 
-    def write_log() -> pa.Table:
-        write_table(log_path, log, "train_log", provenance | {"checkpoint": str(cfg.out)})
+    def write_log(final: bool = False) -> pa.Table:
+        # the final log also records the training's wall seconds (the report's cost estimate)
+        extra = {"checkpoint": str(cfg.out)} | ({"train_wall_s": round(time.perf_counter() - t0, 2)} if final else {})
+        write_table(log_path, log, "train_log", provenance | extra)
         return read_table(log_path, "train_log")
 
     model.train()
@@ -329,7 +331,7 @@ def run_finetune(
                 break
 
     # 6. log
-    table = write_log()
+    table = write_log(final=True)
     return FinetuneResult(
         checkpoint=cfg.out,
         log_path=log_path,
