@@ -170,7 +170,7 @@ def reports(study, tmp_path_factory) -> Path:
     return out
 
 
-TABLES = ("main", "ood", "ablation", "failures", "diagnose", "data", "abilities", "ood_scenarios", "claims")
+TABLES = ("main", "ood", "ablation", "failures", "diagnose", "data", "abilities", "ood_scenarios", "cost", "claims")
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -383,6 +383,36 @@ def test_same_seed_gives_identical_tables(study, tmp_path, capsys):
         assert code == 0, err
     for name in ("ood.md", "abilities.tex"):
         assert (tmp_path / "a" / "tables" / name).read_text() == (tmp_path / "b" / "tables" / name).read_text()
+
+
+def test_cost_scales_measured_seconds_per_scenario_type_to_the_paper_routes(tmp_path):
+    """Per-type mean seconds applied to the paper profile's routes; an unmeasured type costs the mean
+    route; wall time = core-seconds / cores, never below the longest route; trainings scale with data."""
+    from rogctl.core.report.cost import stage_costs
+    from rogctl.core.sim.benchmarks import benchmark_routes
+    from rogctl.core.sim.scenarios import SCENARIO_TYPES
+    from rogctl.profiles import load_profile
+
+    walls = {"train/cut_in/2000": 2.0, "train/cut_in/2001": 4.0, "train/highway_dense/100000": 10.0}
+    prov = build_provenance(["rogctl", "collect"], profile="quick", extra={"route_wall_s": walls, **featurizer_metadata(FeaturizerConfig())})
+    write_table(tmp_path / "pretrain.parquet", [_sample("train/cut_in/2000", 0, "pretrain")], "samples", prov)
+    log = [{"step": 1, "epoch": 0, "loss": 1.0, "loss_geo": 0.5, "loss_temp": 0.5, "val_loss": 1.0, "lr": 1e-3}]
+    write_table(tmp_path / "models" / "pretrained.log.parquet", log, "train_log", build_provenance(["rogctl", "finetune"], profile="quick", extra={"train_wall_s": 60.0}))
+    stages = {s.artifact: s for s in stage_costs(Artifacts(tmp_path))}
+    collect, train = stages["pretrain.parquet"], stages["models/pretrained.log.parquet"]
+    per_type = len(benchmark_routes("train", load_profile("paper"))) // len(SCENARIO_TYPES)
+    expected = per_type * (3.0 + 10.0 + (len(SCENARIO_TYPES) - 2) * 16.0 / 3)
+    assert collect.paper_core_s == pytest.approx(expected) and collect.measured_s == 16.0 and collect.routes == 3
+    assert collect.wall_h(2) == pytest.approx(expected / 2 / 3600) and collect.wall_h(10**6) == pytest.approx(10.0 / 3600)
+    ratio = len(benchmark_routes("train", load_profile("paper"))) / len(benchmark_routes("train", load_profile("quick")))
+    assert train.paper_core_s == pytest.approx(60.0 * ratio * 30 / 30) and train.wall_h(256) == train.wall_h(2)
+
+
+@pytest.mark.e2e
+def test_readme_states_the_paper_profile_cost(reports):
+    readme = (reports / "README.md").read_text()
+    assert "## What the paper profile costs" in readme and "256 cores" in readme
+    assert "| total |" in readme  # the whole study's wall time per core count
 
 
 def test_make_targets_of_siblings_and_logs_are_their_main_files():

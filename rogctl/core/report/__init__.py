@@ -23,7 +23,7 @@ from rogctl.core.report.render import ReportTable, to_latex, to_markdown
 
 __all__ = ["ReportConfig", "ReportResult", "run_report", "MissingArtifact", "ReportInputError", "UnknownEvent", "UnknownTable", "verdict", "TABLE_NAMES"]
 
-TABLE_NAMES = ("main", "ood", "ablation", "failures", "diagnose", "data", "abilities", "ood_scenarios", "claims")
+TABLE_NAMES = ("main", "ood", "ablation", "failures", "diagnose", "data", "abilities", "ood_scenarios", "cost", "claims")
 
 
 class UnknownTable(ReportInputError):

@@ -196,7 +196,11 @@ class Artifacts:
         return logs
 
     def provenance(self, rel: str) -> dict:
-        return read_provenance(self.path(rel)) if self.exists(rel) else {}
+        """The provenance of the artifact at ``rel`` ({} when absent); reading it counts as using it."""
+        if not self.exists(rel):
+            return {}
+        self._mark(rel)
+        return read_provenance(self.path(rel))
 
     def describe(self, rel: str) -> dict:
         """sha256, schema tag, rows, profile and producing command of an input, for the README."""

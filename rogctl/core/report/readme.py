@@ -23,6 +23,7 @@ DESCRIPTIONS = {
     "tables/abilities": "Tab. 8 — efficiency, comfort, multi-ability success on id",
     "tables/ood_scenarios": "Tab. 8–9 (OOD appendix) — DS per OOD class and per scenario",
     "tables/claims": "Claims C1–C9 of the paper: measured effect, 95 % CI, verdict",
+    "tables/cost": "What the paper profile costs per stage on 2, 32 and 256 cores, from the measured per-route costs; CI sizing",
     "figures/ttc_shift": "Fig. 1 — nuPlan TTC ≤ 2 s: pre-training data vs closed-loop inference (densities)",
     "figures/scores": "DS and SR per driver on id (and DS on long) with 95 % CIs",
     "figures/training": "Train / validation loss of every student model",
@@ -65,7 +66,7 @@ def _write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def render_readme(manifest: dict, notes: list[str]) -> str:
+def render_readme(manifest: dict, notes: list[str], out_dir: Path) -> str:
     outputs = manifest["outputs"]
     inputs: dict[tuple[str, str], dict] = {}
     for entry in outputs.values():
@@ -97,6 +98,10 @@ def render_readme(manifest: dict, notes: list[str]) -> str:
         for (rel, sha), info in sorted(inputs.items()):
             lines.append(f"| `{rel}` | {info['schema']} | {info['rows']} | {info.get('profile') or '–'} | `{sha}` | `{info.get('command') or '–'}` |")
         lines.append("")
+    if "tables/cost" in outputs and (out_dir / "tables" / "cost.md").is_file():
+        # the cost estimate in full: what running the paper profile takes (issue: README states it)
+        body = (out_dir / "tables" / "cost.md").read_text().split("\n", 1)[-1].strip()
+        lines += ["## What the paper profile costs", "", body, ""]
     if notes:
         lines += ["## Notes of the last run", ""] + [f"- {n}" for n in notes] + [""]
     return "\n".join(lines)
@@ -105,5 +110,5 @@ def render_readme(manifest: dict, notes: list[str]) -> str:
 def write_readme(out_dir: Path, outputs: dict[str, dict], notes: list[str]) -> Path:
     manifest = update_manifest(out_dir, outputs)
     path = out_dir / "README.md"
-    _write(path, render_readme(manifest, notes))
+    _write(path, render_readme(manifest, notes, out_dir))
     return path

@@ -38,12 +38,14 @@ from rogctl.core.report.artifacts import (
     MIXED,
     POST,
     POST_TRAINED,
+    PRETRAIN,
     PRETRAINED,
     PRIVILEGED,
     Artifacts,
     collect_path,
     eval_path,
 )
+from rogctl.core.report.cost import build_cost
 from rogctl.core.report.render import Column, ReportTable, Section, Tabular
 from rogctl.core.report.stats import (
     Estimate,
@@ -616,4 +618,5 @@ TABLES: dict[str, tuple[Callable[[Artifacts, int], ReportTable], tuple[str, ...]
     "data": (build_data, (POST,), (POST,)),
     "abilities": (build_abilities, (_ID(PRETRAINED),), tuple(_ID(d) for d in DRIVERS)),
     "ood_scenarios": (build_ood_scenarios, (eval_path(PRETRAINED, "ood"),), tuple(eval_path(d, "ood") for d in DRIVERS)),
+    "cost": (build_cost, (PRETRAIN,), (PRETRAIN, DIAGNOSE, *(eval_path(d, b) for d in DRIVERS for b in ("id", "long", "ood")))),
 }
