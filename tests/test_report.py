@@ -370,6 +370,7 @@ def test_unknown_event_exits_2_listing_valid_ones(study, tmp_path, capsys):
     assert "unknown event 'nope:3'" in err and "train/cut_in/1:0" in err and len(err.strip().splitlines()) == 1
     code, _, err = rogctl(["report", "--data", study, "--out", tmp_path, "--event", "7"], capsys)
     assert code == 2 and "0 … 1" in err
+    assert not list(tmp_path.iterdir())  # refused before anything was written
 
 
 def test_unknown_table_name_exits_2(study, tmp_path, capsys):

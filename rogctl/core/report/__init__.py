@@ -76,6 +76,10 @@ def run_report(cfg: ReportConfig) -> ReportResult:
     for name in cfg.names:  # everything asked for by name must be there before anything is written
         if name != "claims":
             art.require(*TABLES[name][1])
+    if cfg.event is not None:  # so must the event to draw
+        from rogctl.core.report.figures import event_samples, resolve_event
+
+        event_samples(art, resolve_event(art, cfg.event))
     result = ReportResult()
     outputs: dict[str, dict] = {}
 
