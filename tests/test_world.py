@@ -151,3 +151,79 @@ def test_gymnasium_wrapper_follows_the_api():
         total += reward
     assert truncated and total > 0.5  # progress is rewarded
     assert env.render().shape[2] == 3
+
+
+# --- the background vehicles' float implementations equal highway-env's originals ---------------------
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+def _npc_scene(scenario: str):
+    world = build_scenario(scenario, 1)
+    for _ in range(30):
+        world.step(CRUISE)
+    from rogctl.core.sim.actors import NpcVehicle
+
+    return world, [v for v in world.road.vehicles if isinstance(v, NpcVehicle)]
+
+
+SCENES = {name: _npc_scene(name) for name in ("highway_dense", "roundabout")}  # straight and circular lanes
+
+
+@given(scene=st.sampled_from(sorted(SCENES)), pick=st.integers(0, 10**6), dx=st.floats(-2.0, 2.0), dy=st.floats(-1.5, 1.5),
+       dh=st.floats(-0.6, 0.6), speed=st.floats(0.0, 30.0), other=st.integers(0, 10**6), steer=st.floats(-0.7, 0.7), acc=st.floats(-6, 4))
+@settings(max_examples=150, deadline=None)
+def test_npc_float_control_equals_highway_env(scene, pick, dx, dy, dh, speed, other, steer, acc):
+    """NpcVehicle's steering_control, acceleration, desired_gap and step are highway-env's
+    ControlledVehicle / IDMVehicle / Vehicle methods on floats: same results on perturbed states."""
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.controller import ControlledVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+
+    _, npcs = SCENES[scene]
+    v, front = npcs[pick % len(npcs)], npcs[other % len(npcs)]
+    saved = (v.position.copy(), v.heading, v.speed, dict(v.action), v.lane_index, v.lane, v.timer, v.crashed)
+    try:
+        v.position = saved[0] + np.array([dx, dy])
+        v.heading, v.speed = saved[1] + dh, speed
+        assert v.steering_control(v.target_lane_index) == pytest.approx(ControlledVehicle.steering_control(v, v.target_lane_index), abs=1e-12)
+        if front is not v:
+            assert v.desired_gap(v, front) == pytest.approx(IDMVehicle.desired_gap(v, v, front), rel=1e-12, abs=1e-12)
+            assert v.acceleration(v, front) == pytest.approx(IDMVehicle.acceleration(v, v, front), rel=1e-12, abs=1e-12)
+        assert v.acceleration(v) == pytest.approx(IDMVehicle.acceleration(v, v), rel=1e-12, abs=1e-12)
+        # one step of the vehicle model from the same state and action
+        v.action = {"steering": steer, "acceleration": acc}
+        start = (v.position.copy(), v.heading, v.speed)
+        v._vehicle_step(0.05)
+        ours = (v.position.copy(), v.heading, v.speed, v.lane_index)
+        v.position, v.heading, v.speed = start[0].copy(), start[1], start[2]
+        v.action = {"steering": steer, "acceleration": acc}
+        Vehicle.step(v, 0.05)
+        np.testing.assert_allclose(ours[0], v.position, atol=1e-12)
+        assert ours[1] == pytest.approx(v.heading, abs=1e-12) and ours[2] == pytest.approx(v.speed, abs=1e-12)
+    finally:
+        v.position, v.heading, v.speed, v.action, v.lane_index, v.lane, v.timer, v.crashed = saved
+
+
+def test_scene_with_float_vehicles_drives_like_highway_env(monkeypatch):
+    """100 frames of a dense highway: the float implementations against highway-env's own methods."""
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.controller import ControlledVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+
+    from rogctl.core.sim.actors import NpcVehicle
+
+    def drive():
+        world = build_scenario("highway_dense", 5)
+        for _ in range(100):
+            world.step(CRUISE)
+        return world.actors()
+
+    ours = drive()
+    for name, original in (("_idm_mobil_act", IDMVehicle.act), ("steering_control", ControlledVehicle.steering_control),
+                           ("acceleration", IDMVehicle.acceleration), ("desired_gap", IDMVehicle.desired_gap), ("_vehicle_step", Vehicle.step)):
+        monkeypatch.setattr(NpcVehicle, name, original)
+    theirs = drive()
+    np.testing.assert_array_equal(ours.ids, theirs.ids)
+    np.testing.assert_allclose(ours.boxes, theirs.boxes, atol=1e-6)
+    assert np.abs(ours.speed - theirs.speed).max() < 1e-6 and len(ours) > 20

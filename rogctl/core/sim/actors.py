@@ -7,11 +7,14 @@ and the metrics read.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import IntEnum
 
 import numpy as np
+from highway_env import utils
 from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
 from rogctl.core.geometry import Box, make_boxes
@@ -73,8 +76,15 @@ class NpcVehicle(IDMVehicle):
             self.POLITENESS = 0.0
             self.LANE_CHANGE_MIN_ACC_GAIN = 0.05
 
+    # --- highway-env's IDM/MOBIL and vehicle model, on Python floats ----------------------------------
+    # IDMVehicle.act, ControlledVehicle.steering_control, IDMVehicle.acceleration / desired_gap and
+    # Vehicle.step, line for line, with math instead of numpy calls on scalars (np.clip on a float
+    # costs ~2 µs, a 2-vector np.array ~1 µs; they were most of a frame's cost with 30–50 vehicles).
+    # tests/test_world.py checks each against the highway-env original on random states.
+
     def act(self, action=None):
-        super().act()
+        if not self.crashed:
+            self._idm_mobil_act()
         b = self.behaviour
         if b.brake_at_s is not None and self.sim_time_s >= b.brake_at_s:
             if b.stopped_since_s is None and self.speed <= 0.05:
@@ -89,7 +99,8 @@ class NpcVehicle(IDMVehicle):
 
     def step(self, dt: float) -> None:
         self.sim_time_s += dt
-        super().step(dt)
+        self.timer += dt  # IDMVehicle.step
+        self._vehicle_step(dt)
         if self.speed < 0.0:
             self.speed = 0.0
 
@@ -102,6 +113,74 @@ class NpcVehicle(IDMVehicle):
             return super().on_state_update()
         self.lane_index = locator.locate(self.position, self.heading, getattr(self, "lane_index", None))
         self.lane = road.network.get_lane(self.lane_index)
+
+
+    def _idm_mobil_act(self) -> None:
+        """``IDMVehicle.act``."""
+        self.follow_road()
+        if self.enable_lane_change:
+            self.change_lane_policy()
+        steering = min(max(self.steering_control(self.target_lane_index), -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE)
+        front, rear = self.road.neighbour_vehicles(self, self.lane_index)
+        acceleration = self.acceleration(ego_vehicle=self, front_vehicle=front, rear_vehicle=rear)
+        if self.lane_index != self.target_lane_index:  # changing lane: the target lane's leader counts too
+            front, rear = self.road.neighbour_vehicles(self, self.target_lane_index)
+            acceleration = min(acceleration, self.acceleration(ego_vehicle=self, front_vehicle=front, rear_vehicle=rear))
+        acceleration = min(max(acceleration, -self.ACC_MAX), self.ACC_MAX)
+        Vehicle.act(self, {"steering": steering, "acceleration": acceleration})
+
+    def steering_control(self, target_lane_index) -> float:
+        """``ControlledVehicle.steering_control``: lateral P → heading reference → heading P → steering."""
+        target_lane = self.road.network.get_lane(target_lane_index)
+        longitudinal, lateral = target_lane.local_coordinates(self.position)
+        lane_future_heading = target_lane.heading_at(longitudinal + self.speed * self.TAU_PURSUIT)
+        lateral_speed_command = -self.KP_LATERAL * lateral
+        heading_command = math.asin(min(max(lateral_speed_command / utils.not_zero(self.speed), -1.0), 1.0))
+        heading_ref = lane_future_heading + min(max(heading_command, -math.pi / 4), math.pi / 4)
+        heading_rate_command = self.KP_HEADING * utils.wrap_to_pi(heading_ref - self.heading)
+        slip_angle = math.asin(min(max(self.LENGTH / 2 / utils.not_zero(self.speed) * heading_rate_command, -1.0), 1.0))
+        steering_angle = math.atan(2 * math.tan(slip_angle))
+        return float(min(max(steering_angle, -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE))
+
+    def acceleration(self, ego_vehicle, front_vehicle=None, rear_vehicle=None) -> float:
+        """``IDMVehicle.acceleration``: free-road term towards the target speed, minus the gap term."""
+        if not ego_vehicle or not isinstance(ego_vehicle, Vehicle):
+            return 0
+        ego_target_speed = getattr(ego_vehicle, "target_speed", 0)
+        if ego_vehicle.lane and ego_vehicle.lane.speed_limit is not None:
+            ego_target_speed = min(max(ego_target_speed, 0), ego_vehicle.lane.speed_limit)
+        acceleration = self.COMFORT_ACC_MAX * (1 - (max(ego_vehicle.speed, 0) / abs(utils.not_zero(ego_target_speed))) ** self.DELTA)
+        if front_vehicle:
+            d = ego_vehicle.lane_distance_to(front_vehicle)
+            acceleration -= self.COMFORT_ACC_MAX * (self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(d)) ** 2
+        return acceleration
+
+    def desired_gap(self, ego_vehicle, front_vehicle=None, projected: bool = True) -> float:
+        """``IDMVehicle.desired_gap``: d0 + v·τ + v·Δv / (2√(a·b)), Δv projected on the ego's heading."""
+        ab = -self.COMFORT_ACC_MAX * self.COMFORT_ACC_MIN
+        if projected:
+            cos_e, sin_e = math.cos(ego_vehicle.heading), math.sin(ego_vehicle.heading)
+            v_e, v_f, h_f = ego_vehicle.speed, front_vehicle.speed, front_vehicle.heading
+            dv = (v_e * cos_e - v_f * math.cos(h_f)) * cos_e + (v_e * sin_e - v_f * math.sin(h_f)) * sin_e
+        else:
+            dv = ego_vehicle.speed - front_vehicle.speed
+        return self.DISTANCE_WANTED + ego_vehicle.speed * self.TIME_WANTED + ego_vehicle.speed * dv / (2 * math.sqrt(ab))
+
+    def _vehicle_step(self, dt: float) -> None:
+        """``Vehicle.step``: the kinematic bicycle of highway-env (its 2-vectors as two floats)."""
+        self.clip_actions()
+        beta = math.atan(1 / 2 * math.tan(self.action["steering"]))
+        direction = self.heading + beta
+        position = self.position
+        position[0] += self.speed * math.cos(direction) * dt
+        position[1] += self.speed * math.sin(direction) * dt
+        if self.impact is not None:
+            self.position += self.impact
+            self.crashed = True
+            self.impact = None
+        self.heading += self.speed * math.sin(beta) / (self.LENGTH / 2) * dt
+        self.speed += self.action["acceleration"] * dt
+        self.on_state_update()
 
 
 class StaticObject(Obstacle):
