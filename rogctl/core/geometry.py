@@ -15,7 +15,6 @@ from enum import IntEnum
 from functools import cached_property, lru_cache
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 
 class Box(IntEnum):
@@ -441,6 +440,8 @@ def pchip_resample(points: np.ndarray, spacing: float = 0.1) -> np.ndarray:
     if len(points) < 2:
         return np.repeat(points[:1], 2, axis=0)
     cum = arc_length(points)
+    from scipy.interpolate import PchipInterpolator  # here: ~0.4 s to import, and only the student needs it
+
     fine = PchipInterpolator(cum, points, axis=0)(np.linspace(0.0, cum[-1], max(2, int(cum[-1] / 0.05) + 2)))
     return resample_path(fine, spacing)
 

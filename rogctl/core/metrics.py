@@ -20,7 +20,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 # --- infraction types (the `type` column of eval_events, `n_<type>` columns of eval_routes) -------------
 COLLISION_PEDESTRIAN = "collision_pedestrian"
@@ -269,6 +268,10 @@ def comfort(
     n_frames = x.shape[0]
     if n_frames < limits.savgol_window:
         return float("nan")
+
+    # imported here: scipy.signal costs ~1 s to import, and every stage process imports this module
+    # (for the scores) while only route scoring in the workers needs the filter
+    from scipy.signal import savgol_filter
 
     def sg(signal: np.ndarray, deriv: int) -> np.ndarray:
         return savgol_filter(

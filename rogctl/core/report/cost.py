@@ -205,9 +205,15 @@ def build_cost(art: Artifacts, seed: int) -> ReportTable:
     if not stages:
         notes.append("no stage artifact with a timing record (route_wall_s / train_wall_s) under the data directory")
     if sizing:
-        worst = max(r[4] for r in sizing)
-        verdict = "separates" if worst <= TARGET_HALF_WIDTH_DS else "does not separate"
-        notes.append(f"paper id (n = {sizing[0][3]}): expected 95 % CI half-width ≤ {worst:.1f} DS from the SDs measured here — it {verdict} a {TARGET_HALF_WIDTH_DS:.0f}-point DS difference")
+        n_paper = sizing[0][3]
+        pooled = float(np.sqrt(np.mean([r[2] ** 2 for r in sizing])))
+        half = 1.96 * pooled / np.sqrt(n_paper)
+        verdict = "separates" if half <= TARGET_HALF_WIDTH_DS else "does not separate"
+        worst = max(sizing, key=lambda r: r[2])
+        need = int(np.ceil((1.96 * worst[2] / TARGET_HALF_WIDTH_DS) ** 2))
+        notes.append(f"paper id (n = {n_paper}): with the pooled SD of the paired differences measured here ({pooled:.1f} DS) the 95 % CI "
+                     f"half-width is ±{half:.1f} DS — it {verdict} a {TARGET_HALF_WIDTH_DS:.0f}-point DS difference; the noisiest comparison "
+                     f"({worst[0]}, SD {worst[2]:.1f} over {worst[1]} routes) would need {need} routes")
     return ReportTable(
         "cost",
         "What the paper profile costs (from the measured per-route costs of this study)",
