@@ -109,14 +109,29 @@ def run_tasks(
     items = list(items)
     if not items:
         return []
+    pool = None
+    if backend == "local" and workers > 1 and len(items) > 1:
+        # start the workers first: they import the task's modules while the costs are estimated here
+        pool = _new_pool(min(workers, len(items)))
+        for _ in range(min(workers, len(items))):
+            pool.submit(_warm, task)
     if cost is not None:
-        costs = [float(cost(item)) for item in items]
+        try:
+            costs = [float(cost(item)) for item in items]
+        except BaseException:
+            if pool is not None:
+                _stop_pool(pool)
+            raise
         items = [items[i] for i in sorted(range(len(items)), key=lambda i: -costs[i])]
     if backend == "ray":
         return _run_ray(task, items, key, on_result, workers, address)
-    if workers == 1 or len(items) == 1:
+    if pool is None:
         return _run_inline(task, items, key, on_result)
-    return _run_pool(task, items, key, on_result, workers)
+    return _run_pool(task, items, key, on_result, workers, pool)
+
+
+def _warm(task) -> None:
+    """Nothing: receiving ``task`` makes a fresh worker import what the task needs."""
 
 
 def _settle(failures: list[TaskFailure], key: str, outcome: tuple[bool, Any], on_result: Callable[[str, Any], None]) -> None:
@@ -166,11 +181,10 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
         process.join(timeout=5)
 
 
-def _run_pool(task, items, key, on_result, workers: int) -> list[TaskFailure]:
+def _run_pool(task, items, key, on_result, workers: int, pool: ProcessPoolExecutor) -> list[TaskFailure]:
     failures: list[TaskFailure] = []
     queue = deque(items)
     workers = min(workers, len(items))
-    pool = _new_pool(workers)
     running: dict = {}
     broken = False  # a worker died: the pool fails every task in flight; start a new one after them
     try:
