@@ -145,33 +145,40 @@ def _running_mean(x: np.ndarray, window: int) -> np.ndarray:
 
 
 def draw_training(art: Artifacts, path: Path) -> Path:
+    """Loss curves: pre-training (from scratch) and post-training runs in separate panels, since a
+    post-training run is a few hundred steps next to thousands."""
     logs = {name: df for name, df in art.train_logs().items() if df is not None and df.height}
     if not logs:
         raise MissingArtifact(art.path("models/pretrained.log.parquet"), make_target("models/pretrained.log.parquet"))
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    panels = [("Pre-training (from scratch)", {n: d for n, d in logs.items() if n == PRETRAINED}),
+              ("Post-training (from the pre-trained student)", {n: d for n, d in logs.items() if n != PRETRAINED})]
+    panels = [(title, group) for title, group in panels if group]
+    fig, axes = plt.subplots(1, len(panels), figsize=(7.5 * len(panels), 4.8), squeeze=False)
     colours = plt.get_cmap("tab10")
-    lows, highs = [], []
-    for k, (name, df) in enumerate(logs.items()):
-        df = df.sort("step")
-        step, loss = df["step"].to_numpy(), df["loss"].to_numpy()
-        epochs = max(1, df["epoch"].n_unique())
-        colour = colours(k % 10)
-        ax.plot(step, loss, color=colour, alpha=0.25, linewidth=0.8)
-        ax.plot(step, _running_mean(loss, max(1, step.size // (4 * epochs))), color=colour, linewidth=1.6, label=f"{name}: train (running mean)")
-        val = df.filter(pl.col("val_loss").is_not_nan() & pl.col("val_loss").is_not_null())
-        ax.plot(val["step"].to_numpy(), val["val_loss"].to_numpy(), "o", color=colour, markeredgecolor="black", markersize=6, label=f"{name}: validation (epoch end)")
-        finite = np.concatenate([loss, val["val_loss"].to_numpy()])
-        finite = finite[np.isfinite(finite) & (finite > 0)]
-        if finite.size:
-            lows.append(finite.min())
-            highs.append(finite.max())
-    if lows and max(highs) / min(lows) > 20:
-        ax.set_yscale("log")
-    ax.set_xlabel("optimizer step")
-    ax.set_ylabel("L1 loss (geo + temp) [m]")
-    ax.set_title("Training curves of the student models")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    for ax, (title, group) in zip(axes[0], panels):
+        lows, highs = [], []
+        for k, (name, df) in enumerate(group.items()):
+            df = df.sort("step")
+            step, loss = df["step"].to_numpy(), df["loss"].to_numpy()
+            epochs = max(1, df["epoch"].n_unique())
+            colour = colours((list(logs).index(name)) % 10)
+            ax.plot(step, loss, color=colour, alpha=0.2, linewidth=0.8)
+            ax.plot(step, _running_mean(loss, max(1, step.size // (4 * epochs))), color=colour, linewidth=1.6, label=f"{name}: train (running mean)")
+            val = df.filter(pl.col("val_loss").is_not_nan() & pl.col("val_loss").is_not_null())
+            ax.plot(val["step"].to_numpy(), val["val_loss"].to_numpy(), "o", color=colour, markeredgecolor="black", markersize=5, label=f"{name}: validation (epoch end)")
+            finite = np.concatenate([loss, val["val_loss"].to_numpy()])
+            finite = finite[np.isfinite(finite) & (finite > 0)]
+            if finite.size:
+                lows.append(finite.min())
+                highs.append(finite.max())
+        if lows and max(highs) / min(lows) > 20:
+            ax.set_yscale("log")
+        ax.set_xlabel("optimizer step")
+        ax.set_ylabel("L1 loss (geo + temp) [m]")
+        ax.set_title(title)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, loc="upper right")
+    fig.suptitle("Training curves of the student models")
     return _save(fig, path)
 
 
