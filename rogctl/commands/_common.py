@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import typer
 from rich.console import Console
-from rich.progress import Progress, ProgressColumn
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeElapsedColumn
 
 console = Console()
 err_console = Console(stderr=True)
@@ -117,6 +117,25 @@ def progress_bar(*columns: str | ProgressColumn) -> Iterator[Progress]:
     with bar:
         yield bar
         bar.live.transient = False
+
+
+@contextmanager
+def route_progress(stage: str, label: str, total: int, out: Path, unit: str) -> Iterator[Callable[[str, int], None]]:
+    """A progress bar over a stage's routes with a running count of ``unit`` (samples, frames); routes
+    already done in ``out``'s shards count from the start. Yields ``on_route(route_id, count)``."""
+    from rogctl.core.dataset import ShardStore
+
+    columns = (TextColumn(f"[bold]{stage}[/] {{task.description}}"), BarColumn(), MofNCompleteColumn(), TextColumn(f"{{task.fields[n]}} {unit}"), TimeElapsedColumn())
+    with progress_bar(*columns) as bar:
+        task = bar.add_task(label, total=total, n=0)
+        bar.update(task, advance=len(ShardStore(out).done_routes()))
+        n = [0]
+
+        def on_route(route_id: str, count: int) -> None:
+            n[0] += count
+            bar.update(task, advance=1, n=n[0])
+
+        yield on_route
 
 
 def command_line() -> list[str]:

@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, progress_bar, print_failed_routes, refuse_overwrite
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress
 
 
 def collect(
@@ -81,15 +80,7 @@ def collect(
     from rogctl.core.sim.benchmarks import dagger_routes
 
     total = len(benchmark_routes(benchmark, prof) if trigger is None else dagger_routes(benchmark, prof))
-    with progress_bar(TextColumn("[bold]collect[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[n]} samples"), TimeElapsedColumn()) as bar:
-        task = bar.add_task(label, total=total, n=0)
-        bar.update(task, advance=len(ShardStore(out).done_routes()))
-        n = [0]
-
-        def on_route(route_id: str, samples: int) -> None:
-            n[0] += samples
-            bar.update(task, advance=1, n=n[0])
-
+    with route_progress("collect", label, total, out, "samples") as on_route:
         result = run(cfg, on_route)
     if result.failures:
         print_failed_routes(result.failures)

@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, progress_bar, print_failed_routes, refuse_overwrite
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress
 
 PAPER = {("pre-takeover", 20): 43.18, ("pre-takeover", 40): 29.58, ("post-takeover", 40): 0.47}
 
@@ -54,15 +53,7 @@ def diagnose(
     from rogctl.core.sim.benchmarks import dagger_routes
 
     total = len(dagger_routes(benchmark, prof))
-    with progress_bar(TextColumn("[bold]diagnose[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[n]} frames"), TimeElapsedColumn()) as bar:
-        task = bar.add_task("routes", total=total, n=0)
-        bar.update(task, advance=len(ShardStore(out).done_routes()))
-        n = [0]
-
-        def on_route(route_id: str, rows: int) -> None:
-            n[0] += rows
-            bar.update(task, advance=1, n=n[0])
-
+    with route_progress("diagnose", "routes", total, out, "frames") as on_route:
         result = run_diagnose(cfg, on_route)
     if result.failures:
         print_failed_routes(result.failures)

@@ -20,7 +20,7 @@ from pathlib import PurePosixPath
 import numpy as np
 import polars as pl
 
-from rogctl.core.report.artifacts import DIAGNOSE, MODELS, PRETRAIN, Artifacts
+from rogctl.core.report.artifacts import BENCHMARKS, DIAGNOSE, DRIVERS, MODELS, POST_TRAINED, PRETRAIN, PRETRAINED, Artifacts, eval_path
 from rogctl.core.report.render import Column, ReportTable, Section, Tabular
 from rogctl.core.report.stats import paired_ci
 
@@ -97,32 +97,27 @@ def _route_stage(art: Artifacts, rel: str, stage: str, routes_of) -> StageCost |
         per_type[_scenario(route_id, known)].append(wall / events.get(route_id, 1))  # per event on long
     mean_all = float(np.mean([w for ws in per_type.values() for w in ws]))
     paper_routes = routes_of(paper)
-    estimates = [float(np.mean(per_type[s.scenario])) if s.scenario in per_type else mean_all for s in paper_routes]
-    estimates = [e * max(s.events, 1) for e, s in zip(estimates, paper_routes)]
+    estimates = [(float(np.mean(per_type[s.scenario])) if s.scenario in per_type else mean_all) * max(s.events, 1) for s in paper_routes]
     return StageCost(stage, rel, len(seconds), float(sum(seconds.values())), len(paper_routes), float(sum(estimates)), max(estimates, default=0.0), True)
 
 
-def _training(art: Artifacts, rel: str, name: str, data_routes: dict[str, float]) -> StageCost | None:
-    """A finetune run; ``data_routes``: model name → paper/measured ratio of the routes its data came from."""
-    prov = art.provenance(rel)
-    wall = prov.get("train_wall_s")
-    if not isinstance(wall, (int, float)):
-        return None
+def _training(art: Artifacts, rel: str, name: str, routes_of) -> StageCost | None:
+    """A finetune run whose data came from the routes ``routes_of(profile)``: its wall time scaled by the
+    paper's route count over the measured profile's (and, pre-training, the epoch ratio)."""
+    wall = art.provenance(rel).get("train_wall_s")
     measured_profile, paper = _profiles(art, rel)
-    ratio = data_routes.get(name)
-    if ratio is None:
+    if not isinstance(wall, (int, float)) or measured_profile is None:
         return None
-    epochs = 1.0
-    if name == "pretrained" and measured_profile is not None:
-        epochs = float(paper["finetune"]["pretrain_epochs"]) / float(measured_profile["finetune"]["pretrain_epochs"])
-    paper_s = float(wall) * ratio * epochs
+    ratio = len(routes_of(paper)) / max(len(routes_of(measured_profile)), 1)
+    if name == PRETRAINED:
+        ratio *= float(paper["finetune"]["pretrain_epochs"]) / float(measured_profile["finetune"]["pretrain_epochs"])
+    paper_s = float(wall) * ratio
     return StageCost(f"finetune {name}", rel, 0, float(wall), 0, paper_s, paper_s, False)
 
 
 def stage_costs(art: Artifacts) -> list[StageCost]:
     """Every stage artifact under the data directory with a timing record, in pipeline order."""
     from rogctl.core.sim.benchmarks import benchmark_routes, dagger_routes
-    from rogctl.profiles import load_profile
 
     stages: list[StageCost | None] = []
     train = lambda p: benchmark_routes("train", p)  # noqa: E731
@@ -136,19 +131,9 @@ def stage_costs(art: Artifacts) -> list[StageCost]:
         variant = PurePosixPath(rel).parent.name if "/" in rel else "rog_dagger"
         stages.append(_route_stage(art, rel, f"DAgger collect {PurePosixPath(rel).stem[len('collect_'):]} ({variant})", dagger))
     # trainings: pre-training reads the train routes' data, post-training the DAgger routes'
-    paper = load_profile("paper")
-    ratios = {}
-    for rel, routes_of in ((PRETRAIN, train), (DIAGNOSE, dagger)):
-        measured_profile, _ = _profiles(art, rel) if art.exists(rel) else (None, paper)
-        if measured_profile is not None:
-            ratios["train" if routes_of is train else "dagger"] = len(routes_of(paper)) / max(len(routes_of(measured_profile)), 1)
-    logs = sorted(art.path(MODELS).glob("*.log.parquet")) if art.path(MODELS).is_dir() else []
-    for path in logs:
+    for path in sorted(art.path(MODELS).glob("*.log.parquet")) if art.path(MODELS).is_dir() else []:
         name = path.name[: -len(".log.parquet")]
-        ratio = {"pretrained": ratios.get("train")}.get(name, ratios.get("dagger"))
-        stages.append(_training(art, f"{MODELS}/{path.name}", name, {name: ratio} if ratio is not None else {}))
-    from rogctl.core.report.artifacts import BENCHMARKS, DRIVERS, eval_path
-
+        stages.append(_training(art, f"{MODELS}/{path.name}", name, train if name == PRETRAINED else dagger))
     for driver in DRIVERS:
         for bench in BENCHMARKS:
             if art.exists(eval_path(driver, bench)):
@@ -159,7 +144,6 @@ def stage_costs(art: Artifacts) -> list[StageCost]:
 def ci_sizing(art: Artifacts, seed: int) -> list[list]:
     """Rows (comparison, n here, SD of paired per-route DS differences, n paper, expected 95 % CI
     half-width at the paper's n) for every post-trained student against the pre-trained one on id."""
-    from rogctl.core.report.artifacts import DRIVERS, POST_TRAINED, PRETRAINED
     from rogctl.core.sim.benchmarks import benchmark_routes
     from rogctl.profiles import load_profile
 
