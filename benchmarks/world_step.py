@@ -14,10 +14,10 @@ import time
 import warnings
 
 import gymnasium as gym
-import highway_env  # noqa: F401  (registers the envs)
 import numpy as np
 
 from rogctl.core.sim.actors import NpcVehicle
+from rogctl.core.sim.lean_import import register_highway_env_gym_envs
 from rogctl.core.sim.road import FastRoad
 from rogctl.core.sim.route import RouteLeg, build_route
 from rogctl.core.sim.world import SceneMeta, World, WorldConfig
@@ -27,6 +27,7 @@ VEHICLES = 50
 
 
 def make_raw(seed: int = 0):
+    register_highway_env_gym_envs()  # rogctl enters highway-env without them (rogctl/core/sim/lean_import.py)
     env = gym.make("highway-v0", config={"vehicles_count": VEHICLES, "simulation_frequency": 20, "policy_frequency": 20, "duration": 10_000, "lanes_count": 4})
     env.reset(seed=seed)
     return env

@@ -61,8 +61,23 @@ def test_every_backend_returns_every_result_to_the_parent(backend, workers):
 
 
 @pytest.mark.parametrize("backend,workers", BACKENDS)
-def test_raising_route_is_recorded_and_the_others_finish(backend, workers, ray_sees_tests):
+def test_raising_route_is_recorded_and_the_others_finish(backend, workers, ray_sees_tests, monkeypatch):
+    stopped = []
+    if backend == "ray":  # the instance this run starts is stopped whole, its autoscaler monitor killed first
+        import ray
+
+        import rogctl.core.parallel as parallel
+
+        def stop(ray_module, stop=parallel._stop_local_ray):
+            stopped.extend((kind, info.process) for kind, infos in ray._private.worker._global_node.all_processes.items() for info in infos)
+            stop(ray_module)
+
+        monkeypatch.setattr(parallel, "_stop_local_ray", stop)
     results, failures = fan_out(Square(fail_on=(2,)), range(5), workers, backend)
+    if backend == "ray":
+        assert not ray.is_initialized() and {"monitor", "raylet", "gcs_server"} <= {kind for kind, _ in stopped}
+        assert all(process.poll() is not None for _, process in stopped), "a Ray process outlived the run"
+        assert [process.returncode for kind, process in stopped if kind == "monitor"] == [-9]  # SIGKILL, no 1-s wait
     assert sorted(results) == ["0", "1", "3", "4"]
     assert [f.key for f in failures] == ["2"]
     assert failures[0].error == "ValueError: route 2 is broken second line"  # one line

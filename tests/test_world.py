@@ -227,3 +227,22 @@ def test_scene_with_float_vehicles_drives_like_highway_env(monkeypatch):
     np.testing.assert_array_equal(ours.ids, theirs.ids)
     np.testing.assert_allclose(ours.boxes, theirs.boxes, atol=1e-6)
     assert np.abs(ours.speed - theirs.speed).max() < 1e-6 and len(ours) > 20
+
+
+def test_rogctl_enters_highway_env_without_its_gym_envs_and_can_register_them():
+    """The world imports highway-env's road and vehicle modules only (no pandas, no matplotlib); a process
+    that wants highway-env's gym envs too gets them registered in place."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; import rogctl.core.evaluate; import gymnasium as gym\n"
+        "assert 'pandas' not in sys.modules and 'matplotlib' not in sys.modules, 'heavy imports'\n"
+        "assert 'highway-v0' not in gym.registry\n"
+        "from rogctl.core.sim.lean_import import register_highway_env_gym_envs\n"
+        "register_highway_env_gym_envs(); register_highway_env_gym_envs()\n"
+        "import highway_env; assert highway_env.__version__\n"
+        "gym.make('highway-v0').reset(seed=0); print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]

@@ -1,5 +1,9 @@
 """The highway-env driving world (DESIGN §3). ``RogEnv`` is imported lazily (it needs the featurizer)."""
 
+from rogctl.core.sim.lean_import import enter_highway_env
+
+enter_highway_env()  # before any highway_env import below: see lean_import
+
 from rogctl.core.sim.scenarios import SCENARIO_TYPES, build_scenario
 from rogctl.core.sim.world import World, WorldConfig
 
