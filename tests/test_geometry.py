@@ -182,3 +182,28 @@ def test_polyline_functions_keep_batch_shape(batch):
     s, d, seg = project_on_path(paths, np.zeros((batch, 2)))
     assert s.shape == d.shape == seg.shape == (batch,)
     assert interpolate_path(paths, np.ones((batch, 3))).shape == (batch, 3, 2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 4), st.integers(2, 30), st.integers(1, 8), st.integers(0, 2**32 - 1))
+def test_padded_search_tables_are_the_segment_columns_with_their_ends_repeated(G, P, pad, seed):
+    """The windowed search's flat tables hold, path by path, the same numbers as the global search's
+    columns (the complex products are done part by part in both), the end segments copied into the pads
+    and nothing that can win a search before a path's start. Zero-length segments never win either."""
+    rng = np.random.default_rng(seed)
+    paths = np.cumsum(rng.normal(0.0, 1.0, (G, P, 2)), axis=1)
+    paths[:, rng.integers(0, P)] = paths[:, max(0, rng.integers(0, P) - 1)]  # a repeated point somewhere
+    table = PathTable(paths, pad=pad)
+    plain = table._segments
+    for k, (flat, column) in enumerate(zip(table._search, plain)):
+        padded = flat.reshape(G, P - 1 + 2 * pad)
+        np.testing.assert_array_equal(padded[:, pad:-pad], column)
+        np.testing.assert_array_equal(padded[:, -pad:], np.repeat(column[:, -1:], pad, axis=1))
+        np.testing.assert_array_equal(padded[:, :pad], np.full((G, pad), PathTable._FAR) if k == 0 else np.repeat(column[:, :1], pad, axis=1))
+    a, ab, f, s0_length = plain
+    np.testing.assert_array_equal(a, np.where(table.len2 > 0.0, table.points[:, :-1], PathTable._FAR))
+    np.testing.assert_array_equal(f, ab.conj() * (1.0 / np.maximum(table.len2, 1e-12)))  # numpy's complex product
+    np.testing.assert_array_equal(s0_length, table.cum[:, :-1] + 1j * np.diff(table.cum, axis=1))
+    c0, c1 = (x.reshape(G, -1)[:, pad:-pad] for x in table._lookup[:2])
+    np.testing.assert_array_equal(c1, table.ab * (1.0 / np.maximum(np.diff(table.cum, axis=1), 1e-9)))
+    np.testing.assert_array_equal(c0, table.points[:, :-1] - table.cum[:, :-1] * c1)

@@ -164,6 +164,11 @@ class LongitudinalController:
     def initial_state(self, batch: int) -> PIDState:
         return PIDState.zeros(batch, self.params.window)
 
+    @staticmethod
+    def brakes_always(desired: float, brake_below: float) -> bool:
+        """Where the brake rule fires for ``desired (…)`` [m/s] whatever the speed (no throttle, every frame)."""
+        return desired < brake_below
+
     def __call__(self, speed: np.ndarray, desired: np.ndarray, state: PIDState, brake_below: float):
         """Args: speed, desired ``(B,)`` [m/s]; ``brake_below`` [m/s] (0.4 for plans, 1e-3 for target speeds).
         Returns ``(throttle (B,), brake (B,), new_state)``. The PID steps every frame, braking or not,
@@ -173,7 +178,7 @@ class LongitudinalController:
         runs on Python floats (one row of :meth:`PIDState.row`), which is how a rollout steps its few
         distinct speed profiles."""
         p = self.params
-        brake = (desired < brake_below) | (speed > p.brake_ratio * desired)
+        brake = self.brakes_always(desired, brake_below) | (speed > p.brake_ratio * desired)
         delta = clamp(desired - speed, 0.0, p.clip_delta)
         throttle, state = pid_step(delta, state, p.kp, p.ki, p.kd)
         throttle = clamp(throttle, 0.0, p.clip_throttle) * (1 - brake)  # no throttle while braking

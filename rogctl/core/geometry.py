@@ -180,15 +180,30 @@ def as_points(z: np.ndarray) -> np.ndarray:
     return np.stack([z.real, z.imag], axis=-1)
 
 
-def _padded(column: np.ndarray, pad: int, left=None) -> np.ndarray:
-    """``(G, n)`` → ``(G·(n + 2·pad),)``: each row with its first and last entry repeated ``pad`` times on
-    either side (``left``: a fill for the left padding instead)."""
-    G, n = column.shape
-    out = np.empty((G, n + 2 * pad), dtype=column.dtype)
-    out[:, pad : pad + n] = column
-    out[:, :pad] = column[:, :1] if left is None else left
-    out[:, pad + n :] = column[:, -1:]
+def _padded_empty(G: int, n: int, pad: int) -> tuple[np.ndarray, np.ndarray]:
+    """An uninitialised complex ``(G, n + 2·pad)`` table and its middle ``(G, n)``, to be written in place;
+    :func:`_fill_pads` then repeats each row's first and last entry ``pad`` times on either side."""
+    out = np.empty((G, n + 2 * pad), dtype=np.complex128)
+    return out, out[:, pad : pad + n]
+
+
+def _fill_pads(out: np.ndarray, pad: int, left=None) -> np.ndarray:
+    """Fill the pads of a table from :func:`_padded_empty` (``left``: a fill for the left pads instead of
+    the first entry); returns the table flat ``(G·(n + 2·pad),)``."""
+    out[:, :pad] = out[:, pad : pad + 1] if left is None else left
+    out[:, -pad:] = out[:, -pad - 1 : -pad]
     return out.reshape(-1)
+
+
+def _scale_into(out: np.ndarray, z: np.ndarray, k: np.ndarray, conj: bool = False) -> np.ndarray:
+    """``out = z·k`` (or ``conj(z)·k``) for complex ``z`` and real ``k``, part by part: the complex product
+    numpy would compute first casts ``k`` to complex and then multiplies by its zero imaginary part too,
+    four times the work for the same numbers (equal for finite values, up to the sign of a zero)."""
+    np.multiply(z.real, k, out=out.real)
+    np.multiply(z.imag, k, out=out.imag)
+    if conj:
+        np.negative(out.imag, out=out.imag)
+    return out
 
 
 @lru_cache(maxsize=None)
@@ -277,35 +292,49 @@ class PathTable:
         self.rows_per_path = P - 1 + 2 * self.pad
         self.first_row = self.rows * self.rows_per_path + self.pad
 
+    def _write_segments(self, a: np.ndarray, ab: np.ndarray, f: np.ndarray, s0_length: np.ndarray) -> None:
+        """Write the search columns into ``(G, P − 1)`` complex arrays — plain ones (:attr:`_segments`) or
+        the middles of padded tables (:attr:`_search`): search start, direction, projection factor, arc
+        length at the start + i·length (see the class docstring)."""
+        len2, s0 = self.len2, self.cum[:, :-1]
+        np.copyto(a, self.points[:, :-1])
+        np.copyto(a, self._FAR, where=~(len2 > 0.0))
+        np.copyto(ab, self.ab)
+        _scale_into(f, self.ab, 1.0 / np.maximum(len2, 1e-12), conj=True)
+        s0_length.real = s0
+        np.subtract(self.cum[:, 1:], s0, out=s0_length.imag)
+
     @cached_property
     def _segments(self):
-        """Per path ``(G, P − 1)``: search start, direction, projection factor, arc length at the start +
-        i·length (see the class docstring)."""
-        a, ab, len2 = self.points[:, :-1], self.ab, self.len2
-        s0 = self.cum[:, :-1]
-        return (
-            np.where(len2 > 0.0, a, self._FAR),
-            ab,
-            ab.conj() * (1.0 / np.maximum(len2, 1e-12)),
-            s0 + 1j * (self.cum[:, 1:] - s0),
-        )
+        """The search columns per path, ``(G, P − 1)`` each (global searches)."""
+        columns = tuple(np.empty_like(self.ab) for _ in range(4))
+        self._write_segments(*columns)
+        return columns
 
     @cached_property
     def _search(self):
-        """:attr:`_segments` as padded flat tables ``(G·Q,)`` (windowed searches)."""
-        a, ab, f, s0_length = self._segments
-        pad = self.pad
-        return _padded(a, pad, left=self._FAR), _padded(ab, pad), _padded(f, pad), _padded(s0_length, pad)
+        """The search columns as padded flat tables ``(G·Q,)`` (windowed searches), written straight into
+        the padded tables: a rollout needs only these, never :attr:`_segments` itself."""
+        G, n = self.ab.shape
+        tables = [_padded_empty(G, n, self.pad) for _ in range(4)]
+        self._write_segments(*(middle for _, middle in tables))
+        (a, _), *rest = tables
+        return (_fill_pads(a, self.pad, left=self._FAR), *(_fill_pads(table, self.pad) for table, _ in rest))
 
     @cached_property
     def _lookup(self):
         pad, G, P = self.pad, len(self.cum), self.n_points
         s0 = self.cum[:, :-1]
-        c1 = self.ab * (1.0 / np.maximum(self.cum[:, 1:] - s0, 1e-9))
+        c1, c1_mid = _padded_empty(G, P - 1, pad)
+        _scale_into(c1_mid, self.ab, 1.0 / np.maximum(self.cum[:, 1:] - s0, 1e-9))
+        c0, c0_mid = _padded_empty(G, P - 1, pad)  # point(s) = c0 + s·c1: c0 = start − s0·c1, part by part
+        start = self.points[:, :-1]
+        np.subtract(start.real, s0 * c1_mid.real, out=c0_mid.real)
+        np.subtract(start.imag, s0 * c1_mid.imag, out=c0_mid.imag)
         span = float(self.cum[:, -1].max(initial=0.0)) + 2.0 * self.reach_m + 1.0
         return (
-            _padded(self.points[:, :-1] - s0 * c1, pad),
-            _padded(c1, pad),
+            _fill_pads(c0, pad),
+            _fill_pads(c1, pad),
             (self.cum + (np.arange(G) * span)[:, None]).reshape(-1),
             self.rows * span,
             self.rows * (self.rows_per_path - P) + (pad - 1),  # knot k of path g ends segment k − g·P − 1

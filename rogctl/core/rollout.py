@@ -187,8 +187,14 @@ def ego_rollout(
     profiles = []  # per profile and frame: throttle, brake, speed at the start, distance [m], speed at the end
     for v_target, allow_d in distinct:
         v, lon, frames = v0, lon0, []
+        # A target below the brake threshold brakes every frame whatever the speed, and braking zeroes
+        # the throttle: the PID's output cannot show, and its window is not part of the result.
+        stops = longitudinal.brakes_always(v_target, brake_below)
         for _ in range(H):
-            throttle, brake, lon = longitudinal(v, v_target, lon, brake_below)
+            if stops:
+                throttle, brake = 0.0, 1.0
+            else:
+                throttle, brake, lon = longitudinal(v, v_target, lon, brake_below)
             brake = brake * allow_d
             v_next, step_m = ego_speed_step(v, throttle, brake, dt, params)
             frames.append((throttle, brake, v, step_m, v_next))
@@ -214,9 +220,10 @@ def ego_rollout(
         steer, lat, hint = lateral.step(table, xy, yaw, lookahead[k], lat, hint, window, distance[k])
         xy, yaw = ego_pose_step(xy, yaw, distance[k], steer, params)
         xys.append(xy), yaws.append(yaw), steers.append(steer)
-    xys = np.stack(xys, 1)
-    poses = np.stack([xys.real, xys.imag, np.stack(yaws, 1)], -1)
-    controls = np.stack([throttle.T, brake.T, np.stack(steers, 1)], -1)
+    xys = np.array(xys)  # (H, B), written column by column below: one copy each, no stacked temporaries
+    poses, controls = np.empty((B, H, 3)), np.empty((B, H, 3))
+    poses[..., 0], poses[..., 1], poses[..., 2] = xys.real.T, xys.imag.T, np.array(yaws).T
+    controls[..., 0], controls[..., 1], controls[..., 2] = throttle.T, brake.T, np.array(steers).T
     return EgoRollout(poses, v_next.T.copy(), controls, state)
 
 
