@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import time
 
+from rogctl.core.allocator import tune_malloc
 from rogctl.core.driver import make_driver
 from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
 from rogctl.profiles import load_profile
@@ -20,6 +21,7 @@ ROUTES_PER_TYPE = 1
 
 
 def main() -> dict:
+    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
     profile = load_profile("quick")
     seen, specs = set(), []
     for spec in benchmark_routes("id", profile):

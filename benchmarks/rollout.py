@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from rogctl.core.allocator import tune_malloc
 from rogctl.core.expert import RogConfig, RogExpert
 from rogctl.core.expert.rog import evaluate_candidates, evaluate_candidates_loop
 from rogctl.core.sim import networks
@@ -50,6 +51,7 @@ def median_ms(fn, repeat: int) -> float:
 
 
 def main() -> dict:
+    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
     world = benchmark_world()
     expert = RogExpert(fov_alignment=False, rog_config=RogConfig(speed_factors=(0.5, 0.25, 0.0)))
     expert.reset(world)

@@ -31,6 +31,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from rogctl.core.allocator import tune_malloc
 from rogctl.core.evaluate import EvalConfig, run_evaluate
 from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
 from rogctl.core.sim.world import WorldConfig
@@ -108,6 +109,7 @@ def paper_estimate(per_route_s: float, longest_route_s: float, efficiency: float
 
 
 def main() -> dict:
+    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
     profile = load_profile("quick")
     n_routes = len(benchmark_routes(BENCHMARK, profile))
     runs = [("local_1", 1, "local"), ("local_2", 2, "local")]

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from rogctl.core.allocator import tune_malloc
 from rogctl.core.control import DrivingController
 from rogctl.core.dataset import build_provenance, write_table
 from rogctl.core.geometry import to_local
@@ -114,6 +115,7 @@ def inference_latency(checkpoint: Path, frames: int = 200) -> dict:
 
 
 def main() -> dict:
+    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
     torch.set_num_threads(TRAIN_THREADS)
     featurizer, model_config = FeaturizerConfig(), ModelConfig()
     obs, geo = route_follower_frames(config=featurizer)

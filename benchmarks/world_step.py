@@ -16,6 +16,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 
+from rogctl.core.allocator import tune_malloc
 from rogctl.core.sim.actors import NpcVehicle
 from rogctl.core.sim.lean_import import register_highway_env_gym_envs
 from rogctl.core.sim.road import FastRoad
@@ -69,6 +70,7 @@ def world_fps(world: World) -> float:
 
 
 def main() -> dict:
+    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
     warnings.filterwarnings("ignore")
     env = make_raw()
     world = make_world(env)  # built from the same initial scene before the raw env moves

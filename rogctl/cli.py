@@ -8,6 +8,7 @@ import typer
 
 from rogctl import __version__
 from rogctl.commands import render, scenarios
+from rogctl.core.allocator import tune_malloc
 
 app = typer.Typer(
     name="rogctl",
@@ -27,6 +28,7 @@ def _version(value: bool) -> None:
 @app.callback()
 def root(version: bool = typer.Option(False, "--version", is_eager=True, callback=_version, help="Print the version and exit.")) -> None:
     """rogctl: collect, post-train, evaluate and report RoG-DAgger on highway-env."""
+    tune_malloc()
 
 
 for module in (scenarios, render):

@@ -219,3 +219,23 @@ def test_collect_writes_the_same_data_on_every_backend(run, in_process, tmp_path
     rogctl(*COLLECT, *RUNS[run], "--out", tmp_path / "samples.parquet")
     assert data_bytes(reference) == data_bytes(tmp_path / "samples.parquet")
     assert pq.read_table(tmp_path / "samples.parquet").num_rows > 100
+
+
+@dataclass(frozen=True)
+class MallocTuned:
+    """A picklable task: whether the process running it had its allocator tuned before the route."""
+
+    def __call__(self, x: int) -> bool:
+        from rogctl.core import allocator
+
+        return allocator._tuned is True
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+@pytest.mark.parametrize("workers", [1, 2])
+def test_every_route_runs_in_a_process_with_tuned_malloc(workers):
+    from rogctl.core.allocator import tune_malloc
+
+    assert tune_malloc() and tune_malloc()  # glibc takes the thresholds; a second call changes nothing
+    results, failures = fan_out(MallocTuned(), range(3), workers)
+    assert failures == [] and results == {"0": True, "1": True, "2": True}

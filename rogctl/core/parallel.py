@@ -31,6 +31,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
+from rogctl.core.allocator import tune_malloc
+
 BACKENDS = ("local", "ray")
 RAY_INSTALL_HINT = "install the ray extra: pip install rogctl[ray]"
 #: How often a pool worker checks that its parent is still alive [s].
@@ -59,6 +61,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _call(task: Callable, item: Any):
+    tune_malloc()  # in whatever process runs the route: pool worker, Ray worker or this one
     try:
         return True, task(item)
     except Exception as exc:  # noqa: BLE001 — reported per item, never swallowed
