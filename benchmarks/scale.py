@@ -4,7 +4,7 @@ workers and with Ray on 2 CPUs, in one run, and what the paper profile costs on 
 Targets (issue): ≥ 1.8× routes/s from 1 to 2 workers; Ray within 15 % of the local pool. Every run
 pays its own start-up (process pool or Ray instance), as a user does — ``ray_2`` starts and stops a
 local Ray instance (here ``ray.init`` takes 2.2 or 3.2 s — Ray retries its GCS connection after 1 s —,
-the first task waits ≈ 0.5 s for a worker, the stop ≈ 0.45 s; against ≈ 15 s of routes),
+the first route starts ≈ 0.7 s after that, the stop takes ≈ 0.45 s; against ≈ 15 s of routes),
 ``ray_2_warm`` joins one started before the clock runs, as ``--address`` joins a running cluster; all runs must write byte-identical data
 (provenance and the ``wall_s`` timing column aside). ``cpu_scaling_control`` is what two CPU-bound
 processes get from this machine's two cores right now (2.0 when both are free): the ceiling of the
