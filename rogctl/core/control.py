@@ -165,7 +165,7 @@ class LongitudinalController:
         return PIDState.zeros(batch, self.params.window)
 
     @staticmethod
-    def brakes_always(desired: float, brake_below: float) -> bool:
+    def brakes_always(desired, brake_below: float):
         """Where the brake rule fires for ``desired (…)`` [m/s] whatever the speed (no throttle, every frame)."""
         return desired < brake_below
 

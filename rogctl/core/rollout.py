@@ -189,9 +189,9 @@ def ego_rollout(
         v, lon, frames = v0, lon0, []
         # A target below the brake threshold brakes every frame whatever the speed, and braking zeroes
         # the throttle: the PID's output cannot show, and its window is not part of the result.
-        stops = longitudinal.brakes_always(v_target, brake_below)
+        brakes = longitudinal.brakes_always(v_target, brake_below)
         for _ in range(H):
-            if stops:
+            if brakes:
                 throttle, brake = 0.0, 1.0
             else:
                 throttle, brake, lon = longitudinal(v, v_target, lon, brake_below)
