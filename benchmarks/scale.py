@@ -160,6 +160,13 @@ def main() -> dict:
         result["ray_vs_local_2"] = round(rps["ray_2"] / rps["local_2"], 3)
         result["ray_warm_vs_local_2"] = round(rps["ray_2_warm"] / rps["local_2"], 3)
         result["target_ray_vs_local_2"] = TARGET_RAY_RATIO
+        # Starting and stopping the instance is a fixed cost, measured as the cold run's extra wall time
+        # over the run that joined a running instance. A projection (not a run): both sides' wall times
+        # scaled by the route count to the paper profile's id routes, the fixed cost added once to Ray's.
+        fixed = max(0.0, walls["ray_2"] - walls["ray_2_warm"])
+        scale = len(benchmark_routes(BENCHMARK, load_profile("paper"))) / n_routes
+        result["ray_start_stop_s"] = round(fixed, 2)
+        result["ray_vs_local_2_paper_id_projected"] = round(walls["local_2"] * scale / (walls["ray_2_warm"] * scale + fixed), 3)
     else:
         result["ray_vs_local_2"] = None  # the ray extra is not installed: pip install rogctl[ray]
     per_route = walls["local_1"] / n_routes  # start-up included: what a route costs a 1-worker run
