@@ -34,6 +34,7 @@ import pyarrow.parquet as pq
 
 from rogctl.core.allocator import tune_malloc
 from rogctl.core.evaluate import EvalConfig, run_evaluate
+from rogctl.core.parallel import start_local_ray
 from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
 from rogctl.core.sim.world import WorldConfig
 from rogctl.profiles import load_profile
@@ -124,11 +125,9 @@ def main() -> dict:
         for name, workers, backend in runs:
             out = Path(tmp) / f"{name}.parquet"
             if name == "ray_2_warm":
-                import logging
-
                 import ray
 
-                ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
+                start_local_ray(ray, workers)  # the instance rogctl itself would start, started before the clock
             try:
                 walls[name], rows[name] = timed_evaluate(out, profile, workers, backend)
             finally:

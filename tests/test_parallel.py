@@ -222,20 +222,22 @@ def test_collect_writes_the_same_data_on_every_backend(run, in_process, tmp_path
 
 
 @dataclass(frozen=True)
-class MallocTuned:
-    """A picklable task: whether the process running it had its allocator tuned before the route."""
+class WorkerState:
+    """A picklable task: (allocator tuned before the route, niceness) of the process running it."""
 
-    def __call__(self, x: int) -> bool:
+    def __call__(self, x: int) -> tuple[bool, int]:
         from rogctl.core import allocator
 
-        return allocator._tuned is True
+        return allocator._tuned is True, os.nice(0)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
-@pytest.mark.parametrize("workers", [1, 2])
-def test_every_route_runs_in_a_process_with_tuned_malloc(workers):
+@pytest.mark.parametrize("backend,workers", BACKENDS)
+def test_every_route_runs_tuned_and_at_the_parents_priority(backend, workers, ray_sees_tests):
+    """Routes run with the tuned allocator wherever they run, and a Ray instance rogctl starts runs its
+    workers at this process's priority (Ray's own default is niceness 15)."""
     from rogctl.core.allocator import tune_malloc
 
     assert tune_malloc() and tune_malloc()  # glibc takes the thresholds; a second call changes nothing
-    results, failures = fan_out(MallocTuned(), range(3), workers)
-    assert failures == [] and results == {"0": True, "1": True, "2": True}
+    results, failures = fan_out(WorkerState(), range(3), workers, backend)
+    assert failures == [] and results == {str(x): (True, os.nice(0)) for x in range(3)}

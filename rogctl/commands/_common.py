@@ -106,7 +106,7 @@ def print_failed_routes(failures) -> None:
 
 
 BackendOption = typer.Option("local", "--backend", help="local (process pool of --workers) or ray (needs the rogctl[ray] extra).")
-AddressOption = typer.Option(None, "--address", help="Ray cluster address for --backend ray (default: start a local Ray instance of --workers CPUs).")
+AddressOption = typer.Option(None, "--address", help="Ray cluster address for --backend ray (default: start a local Ray instance of --workers CPUs; a cluster of yours runs routes at full speed when started with RAY_worker_niceness=0).")
 
 
 @contextmanager

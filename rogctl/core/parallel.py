@@ -231,6 +231,20 @@ def _check_reachable(address: str) -> None:
         raise BackendError(f"cannot reach the Ray cluster at {address} ({_one_line(exc)})") from None
 
 
+#: Ray starts its workers at niceness 15, below the driver and Ray's own processes; with as many
+#: workers as cores every other process then preempts the routes (10–20 % slower routes on this 2-core
+#: machine). The instance rogctl starts runs them at the local pool's priority. (A cluster's own
+#: setting applies to ``--address``: ``RAY_worker_niceness=0 ray start ...`` does the same there.)
+LOCAL_RAY_SYSTEM_CONFIG = {"worker_niceness": 0}
+
+
+def start_local_ray(ray, workers: int) -> None:
+    """Start (and connect to) a new local Ray instance of ``workers`` CPUs for this process."""
+    # address="local": a new instance even when RAY_ADDRESS is set or a `ray start` cluster runs here
+    ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
+             _system_config=LOCAL_RAY_SYSTEM_CONFIG)
+
+
 def _ray_connect(ray, workers: int, address: str | None) -> bool:
     """Join the running Ray session, the cluster at ``address``, or start a local instance of
     ``workers`` CPUs. True when this call started a session (the caller shuts it down)."""
@@ -242,8 +256,7 @@ def _ray_connect(ray, workers: int, address: str | None) -> bool:
         if address:
             ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
         else:
-            # address="local": a new instance even when RAY_ADDRESS is set or a `ray start` cluster runs here
-            ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
+            start_local_ray(ray, workers)
     except (ConnectionError, RuntimeError, ValueError, TimeoutError) as exc:
         where = f"the Ray cluster at {address}" if address else "a local Ray instance"
         raise BackendError(f"cannot start or join {where} ({_one_line(exc)})") from None
