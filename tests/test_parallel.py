@@ -68,11 +68,11 @@ def test_raising_route_is_recorded_and_the_others_finish(backend, workers, ray_s
 
         import rogctl.core.parallel as parallel
 
-        def stop(ray_module, stop=parallel._stop_local_ray):
+        def stop(ray_module, stop=parallel._end_ray_session):
             stopped.extend((kind, info.process) for kind, infos in ray._private.worker._global_node.all_processes.items() for info in infos)
             stop(ray_module)
 
-        monkeypatch.setattr(parallel, "_stop_local_ray", stop)
+        monkeypatch.setattr(parallel, "_end_ray_session", stop)
     results, failures = fan_out(Square(fail_on=(2,)), range(5), workers, backend)
     if backend == "ray":
         assert not ray.is_initialized() and {"monitor", "raylet", "gcs_server"} <= {kind for kind, _ in stopped}

@@ -35,7 +35,7 @@ def collect(
     from rogctl.core.dataset import ShardStore
     from rogctl.core.driver import EXPERT_DRIVERS
     from rogctl.core.parallel import check_backend, default_workers
-    from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
+    from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
     from rogctl.core.sim.scenarios import UnknownName
     from rogctl.core.sim.world import WorldConfig
 
@@ -77,8 +77,6 @@ def collect(
         options = {"expansion": not no_expansion, "fov_alignment": not no_fov_alignment} if expert == "rog" else {}
         cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(pre_window=pre_window, post_window=post_window), **common)
         run, label = run_collect_dagger, f"{trigger} takeovers, {model.stem} + {expert}"
-    from rogctl.core.sim.benchmarks import dagger_routes
-
     total = len(benchmark_routes(benchmark, prof) if trigger is None else dagger_routes(benchmark, prof))
     with route_progress("collect", label, total, out, "samples") as on_route:
         result = run(cfg, on_route)

@@ -30,7 +30,7 @@ def diagnose(
     from rogctl.core.diagnose import DiagnoseConfig, run_diagnose
     from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.policy.checkpoint import load_checkpoint
-    from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
+    from rogctl.core.sim.benchmarks import BENCHMARKS, dagger_routes
     from rogctl.core.sim.scenarios import UnknownName
     from rogctl.core.sim.world import WorldConfig
 
@@ -50,8 +50,6 @@ def diagnose(
     cfg = DiagnoseConfig(out=out, profile=prof, model=model, windows=windows, post_window=post_window, benchmark=benchmark,
                          workers=workers or default_workers(), backend=backend, address=address, max_frames=max_frames or int(prof["collect"]["max_frames"]),
                          world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])), command=tuple(command_line()))
-    from rogctl.core.sim.benchmarks import dagger_routes
-
     total = len(dagger_routes(benchmark, prof))
     with route_progress("diagnose", "routes", total, out, "frames") as on_route:
         result = run_diagnose(cfg, on_route)

@@ -164,8 +164,13 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
 def arc_length(path: np.ndarray) -> np.ndarray:
     """Cumulative arc length ``(..., P)`` of polylines ``(..., P, 2)``, starting at 0."""
     d = np.diff(path, axis=-2)
-    cum = np.zeros(d.shape[:-1][:-1] + (d.shape[-2] + 1,))
-    np.cumsum(np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]), axis=-1, out=cum[..., 1:])
+    return _cumulative_length(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+
+
+def _cumulative_length(len2: np.ndarray) -> np.ndarray:
+    """``(..., P)`` arc lengths, starting at 0, from squared segment lengths ``(..., P − 1)``."""
+    cum = np.zeros(len2.shape[:-1] + (len2.shape[-1] + 1,))
+    np.cumsum(np.sqrt(len2), axis=-1, out=cum[..., 1:])
     return cum
 
 
@@ -285,8 +290,7 @@ class PathTable:
         self.ab = self.points[:, 1:] - self.points[:, :-1]
         self.len2 = self.ab.real * self.ab.real + self.ab.imag * self.ab.imag
         if cum is None:  # arc_length(paths), from the segments at hand
-            cum = np.zeros((G, P))
-            np.cumsum(np.sqrt(self.len2), axis=1, out=cum[:, 1:])
+            cum = _cumulative_length(self.len2)
         self.cum = np.asarray(cum, dtype=np.float64)
         self.n_points = P
         self.rows_per_path = P - 1 + 2 * self.pad

@@ -293,18 +293,20 @@ def _run_ray(task, items, key, on_result, workers: int, address: str | None) -> 
         raise
     finally:
         if started:
-            _stop_local_ray(ray)
+            _end_ray_session(ray)
     return failures
 
 
-def _stop_local_ray(ray) -> None:
-    """Shut down the Ray instance this run started, without Ray's one-second wait on its autoscaler.
+def _end_ray_session(ray) -> None:
+    """End the Ray session this run began: disconnect from a cluster (``--address``), or shut down the
+    local instance it started without Ray's one-second wait on that instance's autoscaler.
 
     ``ray.shutdown()`` stops the GCS before the autoscaler monitor; the monitor's SIGTERM handler then
     tries to report to the stopped GCS until Ray gives up on it after 1 s and kills it — 0.9 of the
     1.3 s a shutdown takes here, on a 2-CPU instance of fixed size that has nothing to autoscale.
-    So the monitor is killed first. It is found through Ray's private node handle; if that is not
-    there (another Ray version), the plain shutdown runs."""
+    So the monitor is killed first. It is found through Ray's private node handle, which lists only
+    processes this driver started (none when it joined a cluster); without that handle (another Ray
+    version) the plain shutdown runs."""
     node = getattr(getattr(ray, "_private", None), "worker", None)
     node = getattr(node, "_global_node", None)
     for info in (getattr(node, "all_processes", None) or {}).get("monitor", []):
