@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from rogctl.cli import main
-from rogctl.core.parallel import BackendError, run_tasks
+from rogctl.core.parallel import BackendError, run_tasks, start_local_ray
 
 TINY = str(Path(__file__).parent / "data" / "tiny.toml")
 HAS_RAY = importlib.util.find_spec("ray") is not None
@@ -158,6 +158,22 @@ def test_ray_backend_without_ray_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(BackendError, match=r"pip install rogctl\[ray\]"):
         run_tasks(Square(), [1], key=str, on_result=lambda k, v: None, backend="ray")
+
+
+def test_each_local_ray_instance_starts_with_rogctls_own_system_config():
+    """ray.init writes its session's spilling directory into the ``_system_config`` dict it is given
+    (Ray 2.60); a second instance started by the same process must not inherit the first one's."""
+    given = []
+
+    class RayInit:  # records what each start is given, then changes it the way ray.init does
+        def init(self, **kwargs):
+            config = kwargs["_system_config"]
+            given.append(dict(config))
+            config["object_spilling_config"] = '{"type": "filesystem", "params": {"directory_path": "/tmp/ray/session_1"}}'
+
+    start_local_ray(RayInit(), 2)
+    start_local_ray(RayInit(), 2)
+    assert given == [{"worker_niceness": 0}, {"worker_niceness": 0}]
 
 
 # ------------------------------------------------------------------------------------------------------

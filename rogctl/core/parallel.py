@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 from rogctl.core.allocator import tune_malloc
@@ -235,14 +236,16 @@ def _check_reachable(address: str) -> None:
 #: workers as cores every other process then preempts the routes (10–20 % slower routes on this 2-core
 #: machine). The instance rogctl starts runs them at the local pool's priority. (A cluster's own
 #: setting applies to ``--address``: ``RAY_worker_niceness=0 ray start ...`` does the same there.)
-LOCAL_RAY_SYSTEM_CONFIG = {"worker_niceness": 0}
+#: Read-only, and each start gets a copy: ``ray.init`` adds its session's object-spilling directory to
+#: the dict it is given, which a later start in the same process would otherwise inherit.
+LOCAL_RAY_SYSTEM_CONFIG = MappingProxyType({"worker_niceness": 0})
 
 
 def start_local_ray(ray, workers: int) -> None:
     """Start (and connect to) a new local Ray instance of ``workers`` CPUs for this process."""
     # address="local": a new instance even when RAY_ADDRESS is set or a `ray start` cluster runs here
     ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
-             _system_config=LOCAL_RAY_SYSTEM_CONFIG)
+             _system_config=dict(LOCAL_RAY_SYSTEM_CONFIG))
 
 
 def _ray_connect(ray, workers: int, address: str | None) -> bool:
