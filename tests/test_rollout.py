@@ -168,6 +168,25 @@ def test_batch_of_candidates_equals_single_rollouts():
         np.testing.assert_allclose(batch.controls[b], one.controls[0], atol=1e-9)
 
 
+@pytest.mark.parametrize("speed,v_target", [(10.0, 12.0), (10.0, 10.0), (14.0, 8.0), (3.0, 0.0)])
+def test_brake_modes_at_one_target_equal_their_own_rollouts(speed, v_target):
+    """PDM-Lite's rows — throttle-only forecast and plan at the same target — share a speed profile
+    only where the brake rule never fires (cruising, accelerating); an ego too fast for the target (or
+    a stop) brakes in one row and not in the other. Each row equals its own one-row rollout exactly."""
+    controller = DrivingController()
+    state = np.array([0.0, 0.3, 0.02, speed])
+    cs = warm_state(controller, state, straight(), speed)
+    both = ego_rollout(state, straight()[None], np.array([v_target, v_target]), 50, cs, controller,
+                       allow_brake=np.array([False, True]), path_index=np.zeros(2, dtype=np.int64))
+    for row, allow in enumerate((False, True)):
+        one = ego_rollout(state, straight()[None], np.array([v_target]), 50, cs, controller, allow_brake=allow)
+        for name in ("poses", "speeds", "controls"):
+            assert np.array_equal(getattr(both, name)[row], getattr(one, name)[0]), (row, name)
+    braked = bool(both.controls[1, :, 1].any())
+    assert braked == (speed > 1.1 * v_target) and not both.controls[0, :, 1].any()
+    assert np.array_equal(both.poses[0], both.poses[1]) == (not braked)
+
+
 def test_shared_paths_equal_repeated_paths():
     controller = DrivingController()
     paths = np.stack([p[:900] for p in (straight(), curved(), straight(y=1.5))])

@@ -96,6 +96,7 @@ class LongitudinalParams:
 
 
 _RAD_TO_ERROR = 2.0 / np.pi  # heading error in degrees / 90
+_MINUS_ONE, _ONE = np.float64(-1.0), np.float64(1.0)  # steer bounds as numpy scalars: no conversion per call
 
 
 class LateralController:
@@ -144,7 +145,7 @@ class LateralController:
         error = np.arctan2(local.imag, local.real) * _RAD_TO_ERROR
         p = self.params
         steer, state = pid_step(error, state, p.kp, p.ki, p.kd)
-        return np.minimum(np.maximum(steer, -1.0), 1.0), state, seg
+        return np.minimum(np.maximum(steer, _MINUS_ONE), _ONE), state, seg
 
     def __call__(self, ego: np.ndarray, path: np.ndarray, state: PIDState, cum: np.ndarray | None = None):
         """Args: ego ``(B, 4)`` state; path ``(B, P, 2)`` world polylines; state; optional ``cum (B, P)``.

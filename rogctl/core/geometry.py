@@ -211,6 +211,11 @@ def _scale_into(out: np.ndarray, z: np.ndarray, k: np.ndarray, conj: bool = Fals
     return out
 
 
+#: Bounds of per-frame clips as numpy scalars: a Python float is converted anew on every ufunc call
+#: (a third of the call's cost on a 3-element array).
+_ZERO, _ONE = np.float64(0.0), np.float64(1.0)
+
+
 @lru_cache(maxsize=None)
 def _arange(n: int) -> np.ndarray:
     """A shared, read-only ``np.arange(n)`` (row indices of per-frame gathers)."""
@@ -240,7 +245,7 @@ def _closest(z: np.ndarray, a: np.ndarray, ab: np.ndarray, f: np.ndarray):
     t ∈ [0, 1] (B,))``. Ties go to the earlier column. The one foot-point computation of
     :class:`PathTable`, global or windowed."""
     ap = z[:, None] - a
-    t = np.minimum(np.maximum((ap * f).real, 0.0), 1.0)
+    t = np.minimum(np.maximum((ap * f).real, _ZERO), _ONE)
     best = np.abs(ap - t * ab).argmin(1)
     return best, t[_arange(len(z)), best]
 
@@ -370,9 +375,9 @@ class PathTable:
         # that direction, a slide at a time. A slide starts one row behind the closest so far (a row
         # known to be farther, so only the far edge can be a new edge).
         edge = _window_edges(len(window))[best]
-        if edge.any():
+        if np.count_nonzero(edge):  # a third of ndarray.any()'s cost, which goes through Python
             forward = best == len(window) - 1  # each edge row's direction, kept while it slides
-            while edge.any():
+            while np.count_nonzero(edge):
                 r = np.flatnonzero(edge)
                 on = forward[r]
                 idx = row[r, None] + np.where(on[:, None], _SLIDE_AHEAD, _SLIDE_BACK)

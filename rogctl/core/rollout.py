@@ -144,7 +144,8 @@ def ego_rollout(
 
     1. the longitudinal half — :class:`LongitudinalController` and :func:`ego_speed_step` — depends on
        speed, target and PID window only, never on the path or the steering, so it runs once per
-       distinct (target speed, brake mode), a handful of rows, and on Python floats: that plain-
+       distinct (target speed, brake mode) — once for both modes of a target where the brake rule
+       never fires —, a handful of rows, and on Python floats: that plain-
        arithmetic code takes floats as well as arrays, and a numpy call would cost ten times the
        arithmetic;
     2. the paths are tabulated once (:class:`PathTable`), and the first search starts at each path's
@@ -185,8 +186,14 @@ def ego_rollout(
     brake_below = longitudinal.params.target_brake_speed
     lon0, v0 = cs.longitudinal.row(0), float(state[State.SPEED])
     profiles = []  # per profile and frame: throttle, brake, speed at the start, distance [m], speed at the end
+    unbraked = {}  # target speed → its profile, where the brake rule never fired in it
     for v_target, allow_d in distinct:
-        v, lon, frames = v0, lon0, []
+        # Where the brake rule never fires, allowing the brake or not changes nothing, frame by frame:
+        # PDM-Lite's throttle-only forecast and its plan at the same target share one profile then.
+        if v_target in unbraked:
+            profiles.append(unbraked[v_target])
+            continue
+        v, lon, frames, fired = v0, lon0, [], False
         # A target below the brake threshold brakes every frame whatever the speed, and braking zeroes
         # the throttle: the PID's output cannot show, and its window is not part of the result.
         brakes = longitudinal.brakes_always(v_target, brake_below)
@@ -195,10 +202,13 @@ def ego_rollout(
                 throttle, brake = 0.0, 1.0
             else:
                 throttle, brake, lon = longitudinal(v, v_target, lon, brake_below)
+            fired = fired or brake > 0.0
             brake = brake * allow_d
             v_next, step_m = ego_speed_step(v, throttle, brake, dt, params)
             frames.append((throttle, brake, v, step_m, v_next))
             v = v_next
+        if not fired:
+            unbraked[v_target] = frames
         profiles.append(frames)
     throttle, brake, v_start, distance, v_next = np.array(profiles)[which].transpose(2, 1, 0)  # (H, B) each
 
