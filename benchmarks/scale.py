@@ -3,8 +3,10 @@ workers and with Ray on 2 CPUs, in one run, and what the paper profile costs on 
 
 Targets (issue): ≥ 1.8× routes/s from 1 to 2 workers; Ray within 15 % of the local pool. Every run
 pays its own start-up (process pool or Ray instance), as a user does — ``ray_2`` starts and stops a
-local Ray instance (here ``ray.init`` takes 2.2 or 3.2 s — Ray retries its GCS connection after 1 s —,
-the first route starts ≈ 0.7 s after that, the stop takes ≈ 0.45 s; against ≈ 15 s of routes),
+local Ray instance (``ray.init`` starts five Python processes — dashboard, autoscaler monitor, log
+monitor, two raylet agents — and polls for the raylet once a second: 2.2–3.2 s on this 2-core machine
+when raw highway-env stepped at 57 fps, 4.4–6.2 s when it stepped at 15; the first route starts
+0.7–1 s after that and the stop takes ≈ 0.45 s, against 15–60 s of routes),
 ``ray_2_warm`` joins one started before the clock runs, as ``--address`` joins a running cluster; all runs must write byte-identical data
 (provenance and the ``wall_s`` timing column aside). ``cpu_scaling_control`` is what two CPU-bound
 processes get from this machine's two cores right now (2.0 when both are free): the ceiling of the
