@@ -2,7 +2,9 @@
 
 For a few quick `id` routes, the RoG expert drives once while we time its ``act`` and the world's
 ``step`` separately in the same run (same frames, same scene). Target (issue 3): the expert's cost per
-frame at most the world's own step cost (overhead ratio ≤ 1×).
+frame at most the world's own step cost (overhead ratio ≤ 1×). ``rollout_share`` is the part of
+``act`` spent in ``ego_rollout`` (PDM-Lite's per-frame forecast and RoG's candidates), timed where the
+experts call it.
 
     python benchmarks/expert_overhead.py
 """
@@ -11,6 +13,10 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import contextmanager
+
+import rogctl.core.expert.pdm_lite as pdm_lite_module
+import rogctl.core.expert.rog as rog_module
 
 from rogctl.core.allocator import tune_malloc
 from rogctl.core.driver import make_driver
@@ -18,6 +24,29 @@ from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
 from rogctl.profiles import load_profile
 
 ROUTES_PER_TYPE = 1
+
+
+@contextmanager
+def timed_rollouts():
+    """Yields a one-element list that sums the seconds of every ``ego_rollout`` the experts call."""
+    spent = [0.0]
+    original = pdm_lite_module.ego_rollout
+
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - t0
+
+    modules = (pdm_lite_module, rog_module)
+    for module in modules:
+        module.ego_rollout = timed
+    try:
+        yield spent
+    finally:
+        for module in modules:
+            module.ego_rollout = original
 
 
 def main() -> dict:
@@ -31,27 +60,30 @@ def main() -> dict:
     act_s = step_s = 0.0
     frames = 0
     per_type = {}
-    for spec in specs:
-        world = build_route_world(spec)
-        driver = make_driver("rog")
-        driver.reset(world)
-        a0, s0, f0 = act_s, step_s, frames
-        while not world.done and world.frame < 3000:
-            t0 = time.perf_counter()
-            out = driver.act(world)
-            t1 = time.perf_counter()
-            world.step(out.controls)
-            t2 = time.perf_counter()
-            act_s += t1 - t0
-            step_s += t2 - t1
-            frames += 1
-        n = frames - f0
-        per_type[spec.scenario] = {"frames": n, "expert_ms": round(1e3 * (act_s - a0) / n, 2), "world_ms": round(1e3 * (step_s - s0) / n, 2)}
+    with timed_rollouts() as rollout_s:
+        for spec in specs:
+            world = build_route_world(spec)
+            driver = make_driver("rog")
+            driver.reset(world)
+            a0, s0, f0 = act_s, step_s, frames
+            while not world.done and world.frame < 3000:
+                t0 = time.perf_counter()
+                out = driver.act(world)
+                t1 = time.perf_counter()
+                world.step(out.controls)
+                t2 = time.perf_counter()
+                act_s += t1 - t0
+                step_s += t2 - t1
+                frames += 1
+            n = frames - f0
+            per_type[spec.scenario] = {"frames": n, "expert_ms": round(1e3 * (act_s - a0) / n, 2), "world_ms": round(1e3 * (step_s - s0) / n, 2)}
     return {
         "routes": len(specs),
         "frames": frames,
         "world_step_ms": round(1e3 * step_s / frames, 2),
         "rog_act_ms": round(1e3 * act_s / frames, 2),
+        "rog_act_rollout_ms": round(1e3 * rollout_s[0] / frames, 2),  # of which in ego_rollout
+        "rollout_share": round(rollout_s[0] / act_s, 3),
         "closed_loop_fps": round(frames / (act_s + step_s), 1),
         "bare_world_fps": round(frames / step_s, 1),
         "expert_overhead_ratio": round(act_s / step_s, 2),
