@@ -106,15 +106,12 @@ class PretrainTask:
 
 
 @dataclass(frozen=True)
-class CollectConfig:
+class CollectConfig(StageBackend):
     out: Path
     profile: dict
     expert: str = "pdm_lite"
     benchmark: str = "train"
     every: int = 1
-    workers: int = 1
-    backend: str = "local"  # local | ray (DESIGN §12)
-    address: str | None = None  # Ray cluster address; None starts a local Ray instance
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
     featurizer: FeaturizerConfig = FeaturizerConfig()
@@ -145,7 +142,7 @@ def run_collect_expert(cfg: CollectConfig, on_route: Callable[[str, int], None] 
     store = ShardStore(cfg.out)
     task = PretrainTask(cfg.expert, cfg.every, cfg.max_frames, cfg.world, cfg.featurizer, f"pretrain-{cfg.profile['name']}")
     failures, _ = run_route_stage(
-        specs, task, store, {"samples": "samples"}, StageBackend(cfg.workers, cfg.backend, cfg.address),
+        specs, task, store, {"samples": "samples"}, cfg,
         on_route=(lambda route_id, tables: on_route(route_id, len(tables["samples"]))) if on_route else None, world_config=cfg.world,
     )
     if failures:
@@ -191,7 +188,7 @@ def run_collect_dagger(cfg: "DaggerConfig", on_route: Callable[[str, int], None]
     run_id = f"{cfg.mode}-{cfg.expert}-{cfg.profile['name']}"
     task = DaggerTask(str(cfg.model), cfg.mode, cfg.expert, dict(cfg.expert_options), cfg.max_frames, cfg.world, cfg.triggers, run_id)
     failures, _ = run_route_stage(
-        specs, task, store, {"samples": "samples", "takeovers": "takeovers"}, StageBackend(cfg.workers, cfg.backend, cfg.address),
+        specs, task, store, {"samples": "samples", "takeovers": "takeovers"}, cfg,
         on_route=(lambda route_id, tables: on_route(route_id, len(tables["samples"]))) if on_route else None, world_config=cfg.world,
     )
     if failures:
@@ -204,7 +201,7 @@ def run_collect_dagger(cfg: "DaggerConfig", on_route: Callable[[str, int], None]
 
 
 @dataclass(frozen=True)
-class DaggerConfig:
+class DaggerConfig(StageBackend):
     out: Path
     profile: dict
     model: Path
@@ -212,9 +209,6 @@ class DaggerConfig:
     expert: str = "rog"
     expert_options: dict = None
     benchmark: str = "train"
-    workers: int = 1
-    backend: str = "local"  # local | ray (DESIGN §12)
-    address: str | None = None  # Ray cluster address; None starts a local Ray instance
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
     triggers: object = None

@@ -73,16 +73,13 @@ class DiagnoseTask:
 
 
 @dataclass(frozen=True)
-class DiagnoseConfig:
+class DiagnoseConfig(StageBackend):
     out: Path
     profile: dict
     model: Path
     windows: tuple[int, ...] = (20, 40)
     post_window: int = 40
     benchmark: str = "train"
-    workers: int = 1
-    backend: str = "local"  # local | ray (DESIGN §12)
-    address: str | None = None  # Ray cluster address; None starts a local Ray instance
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
     command: tuple[str, ...] = ()
@@ -116,7 +113,7 @@ def run_diagnose(cfg: DiagnoseConfig, on_route: Callable[[str, int], None] | Non
     store = ShardStore(cfg.out)
     task = DiagnoseTask(str(cfg.model), tuple(cfg.windows), cfg.post_window, cfg.max_frames, cfg.world)
     failures, _ = run_route_stage(
-        specs, task, store, {"diagnose": "diagnose"}, StageBackend(cfg.workers, cfg.backend, cfg.address),
+        specs, task, store, {"diagnose": "diagnose"}, cfg,
         on_route=(lambda route_id, tables: on_route(route_id, len(tables["diagnose"]))) if on_route else None, world_config=cfg.world,
     )
     if failures:

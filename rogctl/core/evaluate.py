@@ -27,16 +27,13 @@ TABLES = {"routes": "eval_routes", "events": "eval_events", "frames": "eval_fram
 
 
 @dataclass(frozen=True)
-class EvalConfig:
+class EvalConfig(StageBackend):
     """Everything ``run_evaluate`` needs; ``expert_options`` go to the RoG expert."""
 
     benchmark: str
     driver: str
     out: Path
     profile: dict
-    workers: int = 1
-    backend: str = "local"  # local | ray (DESIGN §12)
-    address: str | None = None  # Ray cluster address; None starts a local Ray instance
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
     expert_options: dict = field(default_factory=dict)
@@ -133,7 +130,7 @@ def run_evaluate(cfg: EvalConfig, on_route: Callable[[str, dict], None] | None =
     store = ShardStore(cfg.out)
     task = _RouteTask(cfg.driver, cfg.max_frames, cfg.world, dict(cfg.expert_options))
     failures, skipped = run_route_stage(
-        specs, task, store, TABLES, StageBackend(cfg.workers, cfg.backend, cfg.address),
+        specs, task, store, TABLES, cfg,
         on_route=(lambda route_id, tables: on_route(route_id, tables["routes"][0])) if on_route else None, world_config=cfg.world,
     )
     if failures:

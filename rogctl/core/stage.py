@@ -35,13 +35,17 @@ class _Timed:
         return tables, time.perf_counter() - t0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StageBackend:
-    """Where the routes run (DESIGN §12): ``workers`` processes of the local pool or Ray CPUs."""
+    """Where a route stage's routes run (DESIGN §12): ``workers`` processes of the local pool, or Ray
+    CPUs (``backend="ray"``) on a local instance started for the run or on the cluster at ``address``.
+
+    The route stages' configs (evaluate, collect, DAgger, diagnose) are StageBackends: they inherit these
+    three keyword-only fields and are handed to :func:`run_route_stage` as they are."""
 
     workers: int = 1
-    backend: str = "local"
-    address: str | None = None
+    backend: str = "local"  # local | ray
+    address: str | None = None  # Ray cluster address; None starts a local Ray instance
 
 
 def run_route_stage(
