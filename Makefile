@@ -1,7 +1,7 @@
 # rogctl — the study as a Makefile (DESIGN §11). Targets are artifact files, so make rebuilds only what
 # is missing or stale. `make demo` runs the quick profile end to end; `make test` runs the tests.
 #   make demo                 quick profile: whole study, tables and figures
-#   make paper                the paper profile (hours; WORKERS=N or BACKEND=ray to spread it)
+#   make paper                the paper profile (hours; WORKERS=N, BACKEND=ray [ADDRESS=host:port] to spread it)
 #   make tables / figures     regenerate reports/ from existing artifacts
 PYTHON  ?= python3
 VENV    := .venv
@@ -9,11 +9,13 @@ BIN     := $(VENV)/bin
 ROGCTL  := $(BIN)/rogctl
 PROFILE ?= quick
 WORKERS ?= 2
+BACKEND ?= local
+ADDRESS ?=
 D       ?= data
 PROF    := $(if $(wildcard $(PROFILE)),$(PROFILE),rogctl/profiles/$(PROFILE).toml)
 RUN      = $(ROGCTL)
 P        = --profile $(PROFILE)
-W        = --workers $(WORKERS)
+W        = --workers $(WORKERS) --backend $(BACKEND)$(if $(ADDRESS), --address $(ADDRESS))
 
 .PHONY: setup test demo paper bench tables figures study experts scenes clean-data
 .DELETE_ON_ERROR:

@@ -1,0 +1,36 @@
+"""The study as the Makefile runs it: every route stage (collect, diagnose, evaluate) fans out as
+``WORKERS`` / ``BACKEND`` / ``ADDRESS`` say (README: ``make paper BACKEND=ray``)."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
+@pytest.mark.parametrize(
+    "variables,options",
+    [
+        ([], "--workers 2 --backend local"),
+        (["WORKERS=4", "BACKEND=ray"], "--workers 4 --backend ray"),
+        (["BACKEND=ray", "ADDRESS=auto"], "--workers 2 --backend ray --address auto"),
+    ],
+)
+def test_every_route_stage_of_the_study_gets_the_fan_out_options(tmp_path, variables, options):
+    dry_run = subprocess.run(
+        ["make", "--no-print-directory", "-n", "-C", str(ROOT), "study", "PROFILE=quick", f"D={tmp_path}", *variables],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    stages = [line for line in dry_run.splitlines() if re.search(r"rogctl (collect|diagnose|evaluate) ", line)]
+    evaluations = [line for line in stages if "rogctl evaluate " in line]
+    assert len(evaluations) == 27 and len(stages) > len(evaluations)  # 9 drivers × 3 benchmarks, + collect/diagnose
+    for line in stages:
+        assert options in line, line
+        if "--address" not in options:
+            assert "--address" not in line
