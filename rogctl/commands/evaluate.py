@@ -83,10 +83,10 @@ def evaluate(
     if result.failures:
         print_failed_routes(result.failures)
         raise typer.Exit(1)
-    _print_summary(driver_name(driver), benchmark, result.routes, summarize_routes(result.routes, seed), out)
+    _print_summary(driver_name(driver), benchmark, summarize_routes(result.routes, seed), out)
 
 
-def _print_summary(name: str, benchmark: str, rows: list[dict], s: dict, out: Path) -> None:
+def _print_summary(name: str, benchmark: str, s: dict, out: Path) -> None:
     table = Table(title=f"{name} on {benchmark}: {s['n_routes']} routes (95 % bootstrap CI)")
     for col in ("metric", "mean", "95 % CI"):
         table.add_column(col, justify="right")
