@@ -28,7 +28,11 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/pip install -q -e '.[dev,ray]'
 	touch $@
 
+# Byte-compile rogctl (quick when nothing changed): where PYTHONDONTWRITEBYTECODE is set, as on this
+# project's machines, Python never caches it and every process — each CLI call, pool or Ray worker and
+# test subprocess — would compile it again (about a fifth of the CLI's import time here).
 setup: $(VENV)/.installed
+	@$(BIN)/python -m compileall -q rogctl benchmarks
 
 test: setup
 	$(BIN)/python -m pytest -q -n 2
