@@ -17,7 +17,7 @@ from contextlib import contextmanager
 
 import rogctl.core.expert.pdm_lite as pdm_lite_module
 import rogctl.core.expert.rog as rog_module
-
+from rogctl.core import rollout
 from rogctl.core.allocator import tune_malloc
 from rogctl.core.driver import make_driver
 from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
@@ -30,7 +30,7 @@ ROUTES_PER_TYPE = 1
 def timed_rollouts():
     """Yields a one-element list that sums the seconds of every ``ego_rollout`` the experts call."""
     spent = [0.0]
-    original = pdm_lite_module.ego_rollout
+    original = rollout.ego_rollout
 
     def timed(*args, **kwargs):
         t0 = time.perf_counter()

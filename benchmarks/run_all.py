@@ -28,14 +28,8 @@ print(sys.argv[3] + json.dumps(result), flush=True)
 
 
 def benchmark_scripts() -> list[Path]:
-    """The benchmark scripts of this folder: every ``*.py`` but this one that defines ``main``."""
-    scripts = []
-    for path in sorted(HERE.glob("*.py")):
-        if path.name in ("run_all.py", "__init__.py"):
-            continue
-        if "\ndef main(" in path.read_text():
-            scripts.append(path)
-    return scripts
+    """The benchmark scripts of this folder: every ``*.py`` but this one."""
+    return [path for path in sorted(HERE.glob("*.py")) if path.name not in ("run_all.py", "__init__.py")]
 
 
 def run_one(path: Path) -> dict:
