@@ -12,16 +12,23 @@ when raw highway-env stepped at 57 fps, 4.4–6.2 s when it stepped at 15; the f
 processes get from this machine's two cores right now (2.0 when both are free): the ceiling of the
 1 → 2 worker speedup.
 
+The four runs go round :data:`ROUNDS` times (``--rounds N``), one after another in each round, and each
+configuration's routes/s is that of its fastest run: what else runs on the machine only ever adds time,
+and on this project's shared 2-core machines it adds a lot — the same route took 12.2–16.5 s in a pool
+worker from one run to the next —, so one run of each configuration cannot tell a 15 % difference from
+the machine's load. Every run's wall time is reported, and each round's own ratios.
+
 The paper-profile estimate scales the measured mean per-route cost (core-seconds of one PDM-Lite id
 route, 1 worker) by the route-runs of the study (the Makefile's stages over the paper profile's route
 counts), divided over ``cores`` at the measured 2-worker parallel efficiency, and never below the
 longest measured route per stage (a stage cannot end before its longest route). It is a lower bound:
 student, RoG-Expert and DAgger routes cost more per frame than PDM-Lite, and ``long`` routes are longer.
-Run: ``python benchmarks/scale.py`` (prints JSON; ``main()`` returns the dict).
+Run: ``python benchmarks/scale.py [--rounds N]`` (prints JSON; ``main()`` returns the dict).
 """
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import json
 import os
@@ -46,6 +53,7 @@ BENCHMARK = "id"
 TARGET_SPEEDUP = 1.8  # 1 → 2 local workers
 TARGET_RAY_RATIO = 0.85  # Ray routes/s ≥ 85 % of the local pool's
 CORES = (2, 32, 256)
+ROUNDS = 2  # each configuration runs this many times; the fastest run counts
 #: Route-runs of the study per benchmark (Makefile ``study``): train = expert collection + diagnose
 #: (dagger routes) + 7 DAgger runs (RoG infraction & solvability, −expansion ×2, −FoV ×2, PDM-Lite
 #: infraction); id/long/ood = 9 evaluated drivers (pdm_lite, rog and 7 students).
@@ -112,7 +120,7 @@ def paper_estimate(per_route_s: float, longest_route_s: float, efficiency: float
     }
 
 
-def main() -> dict:
+def main(rounds: int = ROUNDS) -> dict:
     tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
     profile = load_profile("quick")
     n_routes = len(benchmark_routes(BENCHMARK, profile))
@@ -120,45 +128,57 @@ def main() -> dict:
     has_ray = importlib.util.find_spec("ray") is not None
     if has_ray:
         runs += [("ray_2", 2, "ray"), ("ray_2_warm", 2, "ray")]
-    walls, data, rows = {}, {}, {}
+    all_walls = {name: [] for name, _, _ in runs}  # name → wall time of each round's run [s]
+    all_route_s = {name: [] for name, _, _ in runs}  # name → its routes' summed driving time per round [s]
+    walls, rows, data = {}, {}, {}  # each configuration's fastest run: wall, route rows; every run's data
     load_before = os.getloadavg()[0]  # other processes on the machine skew every timing
     control_before = cpu_scaling_control()
     with tempfile.TemporaryDirectory() as tmp:
-        for name, workers, backend in runs:
-            out = Path(tmp) / f"{name}.parquet"
-            if name == "ray_2_warm":
-                import ray
-
-                start_local_ray(ray, workers)  # the instance rogctl itself would start, started before the clock
-            try:
-                walls[name], rows[name] = timed_evaluate(out, profile, workers, backend)
-            finally:
+        for round_ in range(rounds):
+            for name, workers, backend in runs:
+                out = Path(tmp) / f"{name}_{round_}.parquet"
                 if name == "ray_2_warm":
-                    ray.shutdown()
-            data[name] = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
+                    import ray
+
+                    start_local_ray(ray, workers)  # the instance rogctl itself would start, started before the clock
+                try:
+                    wall, route_rows = timed_evaluate(out, profile, workers, backend)
+                finally:
+                    if name == "ray_2_warm":
+                        ray.shutdown()
+                all_walls[name].append(wall)
+                all_route_s[name].append(sum(r["wall_s"] for r in route_rows))
+                if wall <= walls.get(name, float("inf")):
+                    walls[name], rows[name] = wall, route_rows
+                data[f"{name}_{round_}"] = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
     control_after = cpu_scaling_control()
     rps = {name: n_routes / wall for name, wall in walls.items()}
     speedup = rps["local_2"] / rps["local_1"]
     route_s = [r["wall_s"] for r in rows["local_1"]]
+    per_round = lambda a, b: [round(x / y, 3) for x, y in zip(all_walls[a], all_walls[b])]  # noqa: E731 — routes/s of b over a, round by round
     result = {
         "benchmark": f"quick/{BENCHMARK}",
         "driver": DRIVER,
         "routes": n_routes,
+        "rounds": rounds,
         "cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "load_avg_1min": {"before": round(load_before, 2), "after": round(os.getloadavg()[0], 2)},
         "cpu_scaling_control": {"before": round(control_before, 2), "after": round(control_after, 2)},  # 2.0 = two free cores
-        "wall_s": {name: round(w, 2) for name, w in walls.items()},
+        "wall_s": {name: round(w, 2) for name, w in walls.items()},  # the fastest run of each
+        "wall_s_every_round": {name: [round(w, 2) for w in ws] for name, ws in all_walls.items()},
         # the routes' own driving time in the workers; wall − route_s / workers ≈ start-up + tail
-        "route_s": {name: round(sum(r["wall_s"] for r in rs), 2) for name, rs in rows.items()},
+        "route_s_every_round": {name: [round(r, 2) for r in rs] for name, rs in all_route_s.items()},
         "routes_per_s": {name: round(r, 4) for name, r in rps.items()},
         "speedup_1_to_2": round(speedup, 3),
+        "speedup_1_to_2_every_round": per_round("local_1", "local_2"),
         "target_speedup": TARGET_SPEEDUP,
         # the speedup over what the machine gave two CPU-bound processes around the runs
         "speedup_of_machine_ceiling": round(speedup / ((control_before + control_after) / 2.0), 3),
-        "identical_data": all(d == data["local_1"] for d in data.values()),
+        "identical_data": all(d == data["local_1_0"] for d in data.values()),
     }
     if has_ray:
         result["ray_vs_local_2"] = round(rps["ray_2"] / rps["local_2"], 3)
+        result["ray_vs_local_2_every_round"] = per_round("local_2", "ray_2")
         result["ray_warm_vs_local_2"] = round(rps["ray_2_warm"] / rps["local_2"], 3)
         result["target_ray_vs_local_2"] = TARGET_RAY_RATIO
         # Starting and stopping the instance is a fixed cost, measured as the cold run's extra wall time
@@ -183,4 +203,9 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(main(), indent=2))
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=ROUNDS, help=f"runs of each configuration; the fastest counts (default {ROUNDS})")
+    args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error(f"--rounds {args.rounds}: expected at least 1")
+    print(json.dumps(main(args.rounds), indent=2))
