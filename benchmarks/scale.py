@@ -128,9 +128,8 @@ def main(rounds: int = ROUNDS) -> dict:
     has_ray = importlib.util.find_spec("ray") is not None
     if has_ray:
         runs += [("ray_2", 2, "ray"), ("ray_2_warm", 2, "ray")]
-    all_walls = {name: [] for name, _, _ in runs}  # name → wall time of each round's run [s]
-    all_route_s = {name: [] for name, _, _ in runs}  # name → its routes' summed driving time per round [s]
-    walls, rows, data = {}, {}, {}  # each configuration's fastest run: wall, route rows; every run's data
+    done = {name: [] for name, _, _ in runs}  # name → (wall [s], route rows) of each round's run
+    first_data, identical = None, True  # every run's data against the first run's
     load_before = os.getloadavg()[0]  # other processes on the machine skew every timing
     control_before = cpu_scaling_control()
     with tempfile.TemporaryDirectory() as tmp:
@@ -142,20 +141,24 @@ def main(rounds: int = ROUNDS) -> dict:
 
                     start_local_ray(ray, workers)  # the instance rogctl itself would start, started before the clock
                 try:
-                    wall, route_rows = timed_evaluate(out, profile, workers, backend)
+                    done[name].append(timed_evaluate(out, profile, workers, backend))
                 finally:
                     if name == "ray_2_warm":
                         ray.shutdown()
-                all_walls[name].append(wall)
-                all_route_s[name].append(sum(r["wall_s"] for r in route_rows))
-                if wall <= walls.get(name, float("inf")):
-                    walls[name], rows[name] = wall, route_rows
-                data[f"{name}_{round_}"] = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
+                data = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
+                first_data = first_data or data
+                identical = identical and data == first_data
     control_after = cpu_scaling_control()
+    walls = {name: min(wall for wall, _ in ds) for name, ds in done.items()}  # each configuration's fastest run
+    all_walls = {name: [wall for wall, _ in ds] for name, ds in done.items()}
     rps = {name: n_routes / wall for name, wall in walls.items()}
     speedup = rps["local_2"] / rps["local_1"]
-    route_s = [r["wall_s"] for r in rows["local_1"]]
-    per_round = lambda a, b: [round(x / y, 3) for x, y in zip(all_walls[a], all_walls[b])]  # noqa: E731 — routes/s of b over a, round by round
+    route_s = [r["wall_s"] for r in min(done["local_1"], key=lambda d: d[0])[1]]
+
+    def per_round(base: str, other: str) -> list[float]:
+        """Routes/s of ``other`` over ``base``, round by round."""
+        return [round(b / o, 3) for b, o in zip(all_walls[base], all_walls[other])]
+
     result = {
         "benchmark": f"quick/{BENCHMARK}",
         "driver": DRIVER,
@@ -167,14 +170,14 @@ def main(rounds: int = ROUNDS) -> dict:
         "wall_s": {name: round(w, 2) for name, w in walls.items()},  # the fastest run of each
         "wall_s_every_round": {name: [round(w, 2) for w in ws] for name, ws in all_walls.items()},
         # the routes' own driving time in the workers; wall − route_s / workers ≈ start-up + tail
-        "route_s_every_round": {name: [round(r, 2) for r in rs] for name, rs in all_route_s.items()},
+        "route_s_every_round": {name: [round(sum(r["wall_s"] for r in rows), 2) for _, rows in ds] for name, ds in done.items()},
         "routes_per_s": {name: round(r, 4) for name, r in rps.items()},
         "speedup_1_to_2": round(speedup, 3),
         "speedup_1_to_2_every_round": per_round("local_1", "local_2"),
         "target_speedup": TARGET_SPEEDUP,
         # the speedup over what the machine gave two CPU-bound processes around the runs
         "speedup_of_machine_ceiling": round(speedup / ((control_before + control_after) / 2.0), 3),
-        "identical_data": all(d == data["local_1_0"] for d in data.values()),
+        "identical_data": identical,
     }
     if has_ray:
         result["ray_vs_local_2"] = round(rps["ray_2"] / rps["local_2"], 3)
