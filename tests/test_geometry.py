@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import pytest
 import shapely
@@ -139,6 +141,26 @@ def test_route_project_reports_a_point_past_the_route_end_as_off_route():
     on_route = route.points[len(route.points) // 2] + 1.5 * np.array([-np.sin(route.heading[0]), np.cos(route.heading[0])])
     s, lateral = route.project(on_route, route.length_m / 2)
     assert s == pytest.approx(route.s[len(route.points) // 2], abs=1e-6) and lateral == pytest.approx(1.5, abs=1e-6)
+
+
+@lru_cache(maxsize=1)
+def _straight_route():
+    from rogctl.core.sim import networks
+    from rogctl.core.sim.route import RouteLeg, build_route
+
+    net, _ = networks.straight_road(1, 300.0, 4.0, 15.0)
+    return build_route(net, [RouteLeg(("a", "b", 0), 50.0, 150.0)])
+
+
+@given(s=st.floats(-50.0, 250.0) | st.sampled_from([0.05, 0.15, 0.25, 99.95]))
+@settings(max_examples=200, deadline=None)
+def test_route_index_of_a_number_equals_the_array_lookup(s):
+    """Route.index_at's one-number path (plain Python) gives the index its array path gives, halves and
+    the clipping at both ends included."""
+    route = _straight_route()
+    one, array = route.index_at(s), route.index_at(np.array([s, s]))
+    assert type(one) is int and one == array[0] == array[1]
+    assert route.index_at(np.float64(s)) == one
 
 
 def test_windowed_search_follows_the_global_one():

@@ -50,8 +50,15 @@ class Route:
     def length_m(self) -> float:
         return float(self.s[-1])
 
-    def index_at(self, s: np.ndarray) -> np.ndarray:
-        return np.clip(np.round(np.asarray(s) / ROUTE_SPACING_M).astype(np.int64), 0, len(self.s) - 1)
+    def index_at(self, s):
+        """Index of the route point nearest to arc length ``s`` [m] (halves round to even), clipped to the
+        route: an ``int`` for a number, an int64 array for an array ``(...)``."""
+        last = len(self.s) - 1
+        if np.ndim(s) == 0:
+            # The experts and the world ask for one index about a dozen times a frame: numpy's clip and
+            # round on one number cost ~20 µs, this ~1 µs. Python's round also rounds halves to even.
+            return min(max(round(float(s) / ROUTE_SPACING_M), 0), last)
+        return np.clip(np.round(np.asarray(s) / ROUTE_SPACING_M).astype(np.int64), 0, last)
 
     def window(self, s_from: float, s_to: float) -> np.ndarray:
         """Centerline points between two arc lengths, ``(K, 2)`` (at least 2 points)."""
