@@ -7,10 +7,12 @@ local Ray instance (``ray.init`` starts five Python processes — dashboard, aut
 monitor, two raylet agents — and polls for the raylet once a second: 2.2–3.2 s on this 2-core machine
 when raw highway-env stepped at 57 fps, 4.4–6.2 s when it stepped at 15; the first route starts
 0.7–1 s after that and the stop takes ≈ 0.45 s, against 15–60 s of routes),
-``ray_2_warm`` joins one started before the clock runs, as ``--address`` joins a running cluster; all runs must write byte-identical data
-(provenance and the ``wall_s`` timing column aside). ``cpu_scaling_control`` is what two CPU-bound
-processes get from this machine's two cores right now (2.0 when both are free): the ceiling of the
-1 → 2 worker speedup.
+``ray_2_warm`` joins one started before the clock runs, as ``--address`` joins a running cluster
+(its ``ray.init`` and ``ray.shutdown`` are timed: Ray's fixed cost); all runs must write byte-identical
+data (provenance and the ``wall_s`` timing column aside). ``cpu_scaling_control`` is what two CPU-bound
+processes got from this machine's two cores just before and just after the runs (2.0 when both are
+free): a gauge of the machine then, not a bound on the runs in between (one run gave ×1.95 between
+controls of 1.57 and 1.69).
 
 The four runs go round :data:`ROUNDS` times (``--rounds N``), one after another in each round, and each
 configuration's routes/s is that of its fastest run: what else runs on the machine only ever adds time,
@@ -129,6 +131,7 @@ def main(rounds: int = ROUNDS) -> dict:
     if has_ray:
         runs += [("ray_2", 2, "ray"), ("ray_2_warm", 2, "ray")]
     done = {name: [] for name, _, _ in runs}  # name → (wall [s], route rows) of each round's run
+    ray_start_s, ray_stop_s = [], []  # the warm instance's ray.init and ray.shutdown, timed around its run
     first_data, identical = None, True  # every run's data against the first run's
     load_before = os.getloadavg()[0]  # other processes on the machine skew every timing
     control_before = cpu_scaling_control()
@@ -139,12 +142,16 @@ def main(rounds: int = ROUNDS) -> dict:
                 if name == "ray_2_warm":
                     import ray
 
+                    t0 = time.perf_counter()
                     start_local_ray(ray, workers)  # the instance rogctl itself would start, started before the clock
+                    ray_start_s.append(time.perf_counter() - t0)
                 try:
                     done[name].append(timed_evaluate(out, profile, workers, backend))
                 finally:
                     if name == "ray_2_warm":
+                        t0 = time.perf_counter()
                         ray.shutdown()
+                        ray_stop_s.append(time.perf_counter() - t0)
                 data = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
                 first_data = first_data or data
                 identical = identical and data == first_data
@@ -184,12 +191,16 @@ def main(rounds: int = ROUNDS) -> dict:
         result["ray_vs_local_2_every_round"] = per_round("local_2", "ray_2")
         result["ray_warm_vs_local_2"] = round(rps["ray_2_warm"] / rps["local_2"], 3)
         result["target_ray_vs_local_2"] = TARGET_RAY_RATIO
-        # Starting and stopping the instance is a fixed cost, measured as the cold run's extra wall time
-        # over the run that joined a running instance. A projection (not a run): both sides' wall times
-        # scaled by the route count to the paper profile's id routes, the fixed cost added once to Ray's.
-        fixed = max(0.0, walls["ray_2"] - walls["ray_2_warm"])
+        # Starting and stopping the instance is a fixed cost, timed around the warm run (ray.init and
+        # ray.shutdown; the fastest of the rounds, as for the runs). The cold run's extra wall time over
+        # the warm one is no measure of it here: the two runs' routes differ by more than that from one
+        # run to the next. A projection (not a run): the pool's and the warm Ray run's wall times scaled
+        # by the route count to the paper profile's id routes, the fixed cost added once to Ray's.
+        fixed = min(ray_start_s) + min(ray_stop_s)
         scale = len(benchmark_routes(BENCHMARK, load_profile("paper"))) / n_routes
         result["ray_start_stop_s"] = round(fixed, 2)
+        result["ray_start_s_every_round"] = [round(s, 2) for s in ray_start_s]
+        result["ray_stop_s_every_round"] = [round(s, 2) for s in ray_stop_s]
         result["ray_vs_local_2_paper_id_projected"] = round(walls["local_2"] * scale / (walls["ray_2_warm"] * scale + fixed), 3)
     else:
         result["ray_vs_local_2"] = None  # the ray extra is not installed: pip install rogctl[ray]
