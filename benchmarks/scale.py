@@ -38,6 +38,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import pyarrow as pa
@@ -95,6 +96,24 @@ def cpu_scaling_control() -> float:
     return 2.0 * solo / max(pair)
 
 
+@contextmanager
+def running_ray(workers: int, start_s: list[float], stop_s: list[float]):
+    """A local Ray instance of ``workers`` CPUs — the one rogctl itself would start — for the ``with``
+    block, started before it and stopped after it; appends the seconds of ``ray.init`` and
+    ``ray.shutdown`` to ``start_s`` and ``stop_s``."""
+    import ray
+
+    t0 = time.perf_counter()
+    start_local_ray(ray, workers)
+    start_s.append(time.perf_counter() - t0)
+    try:
+        yield
+    finally:
+        t0 = time.perf_counter()
+        ray.shutdown()
+        stop_s.append(time.perf_counter() - t0)
+
+
 def paper_estimate(per_route_s: float, longest_route_s: float, efficiency: float) -> dict:
     """Hours of the paper profile on each of :data:`CORES`: one driver on the id benchmark, and the study."""
     paper = load_profile("paper")
@@ -139,25 +158,14 @@ def main(rounds: int = ROUNDS) -> dict:
         for round_ in range(rounds):
             for name, workers, backend in runs:
                 out = Path(tmp) / f"{name}_{round_}.parquet"
-                if name == "ray_2_warm":
-                    import ray
-
-                    t0 = time.perf_counter()
-                    start_local_ray(ray, workers)  # the instance rogctl itself would start, started before the clock
-                    ray_start_s.append(time.perf_counter() - t0)
-                try:
+                with running_ray(workers, ray_start_s, ray_stop_s) if name == "ray_2_warm" else nullcontext():
                     done[name].append(timed_evaluate(out, profile, workers, backend))
-                finally:
-                    if name == "ray_2_warm":
-                        t0 = time.perf_counter()
-                        ray.shutdown()
-                        ray_stop_s.append(time.perf_counter() - t0)
                 data = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
                 first_data = first_data or data
                 identical = identical and data == first_data
     control_after = cpu_scaling_control()
-    walls = {name: min(wall for wall, _ in ds) for name, ds in done.items()}  # each configuration's fastest run
     all_walls = {name: [wall for wall, _ in ds] for name, ds in done.items()}
+    walls = {name: min(ws) for name, ws in all_walls.items()}  # each configuration's fastest run
     rps = {name: n_routes / wall for name, wall in walls.items()}
     speedup = rps["local_2"] / rps["local_1"]
     route_s = [r["wall_s"] for r in min(done["local_1"], key=lambda d: d[0])[1]]
