@@ -13,6 +13,8 @@ data (provenance and the ``wall_s`` timing column aside). ``cpu_scaling_control`
 processes got from this machine's two cores just before and just after the runs (2.0 when both are
 free): a gauge of the machine then, not a bound on the runs in between (one run gave ×1.95 between
 controls of 1.57 and 1.69).
+``speedup_1_to_2_parts`` says where a speedup below 2 comes from (:func:`speedup_parts`): routes that
+drove slower with both workers busy than alone, or workers idle at start-up and in the tail.
 
 The four runs go round :data:`ROUNDS` times (``--rounds N``), one after another in each round, and each
 configuration's routes/s is that of its fastest run: what else runs on the machine only ever adds time,
@@ -114,6 +116,20 @@ def running_ray(workers: int, start_s: list[float], stop_s: list[float]):
         stop_s.append(time.perf_counter() - t0)
 
 
+def speedup_parts(one: tuple[float, float], many: tuple[float, float], workers: int = 2) -> dict:
+    """The 1 → ``workers`` speedup ``wall₁ / wall_N`` as a product of what makes it, from each run's
+    ``(wall, summed route time)`` [s]: ``workers`` × ``route_time_1_over_n`` (how much faster each route
+    drove alone than with ``workers`` at once: a shared machine's cores slow each other down) ×
+    ``busy_share_n`` / ``busy_share_1`` (the share of the workers' wall time spent driving routes; the
+    rest is start-up and the tail, when a worker has no route left)."""
+    (wall_1, route_1), (wall_n, route_n) = one, many
+    return {
+        "route_time_1_over_n": round(route_1 / route_n, 3),
+        "busy_share_1": round(route_1 / wall_1, 3),
+        "busy_share_n": round(route_n / (workers * wall_n), 3),
+    }
+
+
 def paper_estimate(per_route_s: float, longest_route_s: float, efficiency: float) -> dict:
     """Hours of the paper profile on each of :data:`CORES`: one driver on the id benchmark, and the study."""
     paper = load_profile("paper")
@@ -165,10 +181,12 @@ def main(rounds: int = ROUNDS) -> dict:
                 identical = identical and data == first_data
     control_after = cpu_scaling_control()
     all_walls = {name: [wall for wall, _ in ds] for name, ds in done.items()}
-    walls = {name: min(ws) for name, ws in all_walls.items()}  # each configuration's fastest run
+    fastest = {name: min(ds, key=lambda d: d[0]) for name, ds in done.items()}  # each configuration's fastest run
+    walls = {name: wall for name, (wall, _) in fastest.items()}
     rps = {name: n_routes / wall for name, wall in walls.items()}
     speedup = rps["local_2"] / rps["local_1"]
-    route_s = [r["wall_s"] for r in min(done["local_1"], key=lambda d: d[0])[1]]
+    route_s = [r["wall_s"] for r in fastest["local_1"][1]]
+    wall_and_route_s = {name: (wall, sum(r["wall_s"] for r in rows)) for name, (wall, rows) in fastest.items()}
 
     def per_round(base: str, other: str) -> list[float]:
         """Routes/s of ``other`` over ``base``, round by round."""
@@ -189,6 +207,8 @@ def main(rounds: int = ROUNDS) -> dict:
         "routes_per_s": {name: round(r, 4) for name, r in rps.items()},
         "speedup_1_to_2": round(speedup, 3),
         "speedup_1_to_2_every_round": per_round("local_1", "local_2"),
+        # the fastest runs' speedup = 2 × route_time_1_over_n × busy_share_n / busy_share_1
+        "speedup_1_to_2_parts": speedup_parts(wall_and_route_s["local_1"], wall_and_route_s["local_2"]),
         "target_speedup": TARGET_SPEEDUP,
         # the speedup over what the machine gave two CPU-bound processes around the runs
         "speedup_of_machine_ceiling": round(speedup / ((control_before + control_after) / 2.0), 3),
