@@ -160,6 +160,13 @@ def ego_rollout(
        and the rollout's follows a few frames later (≤ ~0.1 m of position; the inlined rollout this
        replaced had the same limit).
 
+    Why the lateral half loops over frames: iterating all H frames at once towards the loop's fixed
+    point (every frame's projection and error from the last iterate's poses, the PID and the poses by
+    ``cumsum``, which sums in the loop's order, so the fixed point is the loop's result to the bit)
+    was tried. From a start on the path it was 1.8–38 m off after 1–25 iterations and reached the loop's
+    result only after 45–50 of them for H = 50, each costing ~13 frames of the loop (B = 3): an error in
+    one frame's pose grows through the PID into the next frames instead of dying out.
+
     ``tests/test_rollout.py`` pins this function to :meth:`DrivingController.controls` + :func:`ego_step`
     and to the simulated ego.
     """
