@@ -186,7 +186,10 @@ def main(rounds: int = ROUNDS) -> dict:
     rps = {name: n_routes / wall for name, wall in walls.items()}
     speedup = rps["local_2"] / rps["local_1"]
     route_s = [r["wall_s"] for r in fastest["local_1"][1]]
-    wall_and_route_s = {name: (wall, sum(r["wall_s"] for r in rows)) for name, (wall, rows) in fastest.items()}
+
+    def driving_s(rows) -> float:
+        """A run's summed route time in the workers [s]."""
+        return sum(r["wall_s"] for r in rows)
 
     def per_round(base: str, other: str) -> list[float]:
         """Routes/s of ``other`` over ``base``, round by round."""
@@ -203,12 +206,12 @@ def main(rounds: int = ROUNDS) -> dict:
         "wall_s": {name: round(w, 2) for name, w in walls.items()},  # the fastest run of each
         "wall_s_every_round": {name: [round(w, 2) for w in ws] for name, ws in all_walls.items()},
         # the routes' own driving time in the workers; wall − route_s / workers ≈ start-up + tail
-        "route_s_every_round": {name: [round(sum(r["wall_s"] for r in rows), 2) for _, rows in ds] for name, ds in done.items()},
+        "route_s_every_round": {name: [round(driving_s(rows), 2) for _, rows in ds] for name, ds in done.items()},
         "routes_per_s": {name: round(r, 4) for name, r in rps.items()},
         "speedup_1_to_2": round(speedup, 3),
         "speedup_1_to_2_every_round": per_round("local_1", "local_2"),
         # the fastest runs' speedup = 2 × route_time_1_over_n × busy_share_n / busy_share_1
-        "speedup_1_to_2_parts": speedup_parts(wall_and_route_s["local_1"], wall_and_route_s["local_2"]),
+        "speedup_1_to_2_parts": speedup_parts(*((fastest[n][0], driving_s(fastest[n][1])) for n in ("local_1", "local_2"))),
         "target_speedup": TARGET_SPEEDUP,
         # the speedup over what the machine gave two CPU-bound processes around the runs
         "speedup_of_machine_ceiling": round(speedup / ((control_before + control_after) / 2.0), 3),
