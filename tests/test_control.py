@@ -94,6 +94,6 @@ def test_hinted_lateral_step_equals_the_whole_path_search():
         nxt = ego_step(ego, u)
         advance = np.hypot(*(nxt[0, :2] - ego[0, :2]))  # about the distance the ego moves
         xy = ego[:, 0] + 1j * ego[:, 1]
-        steer_r, s_roll, hint = lat.step(table, xy, ego[:, 2], lat.lookahead_m(ego[:, 3]), s_roll, hint, window, np.array([advance]))
+        steer_r, s_roll, hint = lat.step(table, xy, ego[:, 2], np.array([[lat.lookahead_m(ego[0, 3]), advance]]), s_roll, hint, window)
         assert steer_r[0] == steer[0]
         ego = nxt

@@ -198,6 +198,48 @@ def test_path_table_queries_share_paths():
     np.testing.assert_array_equal(shared.point_at(s), own.point_at(s))
 
 
+def test_a_table_for_other_rows_shares_its_tables_and_answers_like_a_new_one():
+    """``for_rows``: the same paths queried on other rows, with nothing tabulated twice."""
+    rng = np.random.default_rng(9)
+    paths = wiggly_paths(rng, 3)
+    base = PathTable(paths, pad=8, reach_m=20.0)
+    base.project(as_complex(paths[:, 50]))  # the base builds its search tables first
+    rows = np.array([2, 0, 0, 1])
+    other, fresh = base.for_rows(rows), PathTable(paths, rows=rows, pad=8, reach_m=20.0)
+    z = as_complex(paths[rows, 150] + rng.normal(0.0, 0.5, (4, 2)))
+    s = np.array([3.0, -5.0, 7.5, 45.0])  # before a start and past an end too
+    for got, want in [(other.project(z), fresh.project(z)), ((other.rows_at(s), other.point_at(s)), (fresh.rows_at(s), fresh.point_at(s)))]:
+        for g, w in zip(got, want):
+            np.testing.assert_array_equal(g, w)
+    assert other._tables is base._tables and set(base._tables) >= {"_search", "_arc_tables"}
+    np.testing.assert_array_equal(base.rows, np.arange(3))  # the base keeps its own queries
+
+
+@pytest.mark.parametrize("pad", [2, 8])
+def test_global_search_columns_of_a_windowed_table_are_the_plain_ones(pad):
+    paths = wiggly_paths(np.random.default_rng(10), 2, points=50)
+    for plain, view in zip(PathTable(paths)._segments, PathTable(paths, pad=pad)._segments):
+        np.testing.assert_array_equal(plain, view)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 4), st.integers(2, 20), st.integers(1, 9), st.floats(0.5, 30.0), st.integers(0, 2**32 - 1))
+def test_arc_length_lookups_on_padded_knots(G, P, pad, reach, seed):
+    """Every arc length within ``reach_m`` of a path's ends lands on the segment holding it — before the
+    start and past the end, on the end segment extended straight —, whatever the query's path."""
+    rng = np.random.default_rng(seed)
+    paths = wiggly_paths(rng, G, points=P, spacing=1.0)
+    rows = rng.integers(0, G, 16)
+    table = PathTable(paths, rows=rows, pad=pad, reach_m=reach)
+    cum = arc_length(paths)
+    s = rng.uniform(-reach, cum[rows, -1] + reach)
+    j = np.clip(np.array([np.searchsorted(cum[r], v, side="right") - 1 for r, v in zip(rows, s)]), 0, P - 2)
+    np.testing.assert_array_equal(table.segment_index(table.rows_at(s)), j)
+    a, b = paths[rows, j], paths[rows, j + 1]
+    u = ((s - cum[rows, j]) / (cum[rows, j + 1] - cum[rows, j]))[:, None]
+    np.testing.assert_allclose(table.point_at(s), as_complex(a + u * (b - a)), atol=1e-9)
+
+
 @pytest.mark.parametrize("batch", [0, 1, 4])
 def test_polyline_functions_keep_batch_shape(batch):
     paths = wiggly_paths(np.random.default_rng(2), batch)
@@ -226,6 +268,6 @@ def test_padded_search_tables_are_the_segment_columns_with_their_ends_repeated(G
     np.testing.assert_array_equal(a, np.where(table.len2 > 0.0, table.points[:, :-1], PathTable._FAR))
     np.testing.assert_array_equal(f, ab.conj() * (1.0 / np.maximum(table.len2, 1e-12)))  # numpy's complex product
     np.testing.assert_array_equal(s0_length, table.cum[:, :-1] + 1j * np.diff(table.cum, axis=1))
-    c0, c1 = (x.reshape(G, -1)[:, pad:-pad] for x in table._lookup[:2])
+    c0, c1 = (x.reshape(G, -1)[:, pad:-pad] for x in table._arc_tables[:2])
     np.testing.assert_array_equal(c1, table.ab * (1.0 / np.maximum(np.diff(table.cum, axis=1), 1e-9)))
     np.testing.assert_array_equal(c0, table.points[:, :-1] - table.cum[:, :-1] * c1)

@@ -19,6 +19,7 @@ from rogctl.core.rollout import (
     ego_rollout,
     first_collision,
     forecast_actor_states,
+    rollout_table,
 )
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 from rogctl.core.sim.scenarios import build_scenario
@@ -196,6 +197,28 @@ def test_shared_paths_equal_repeated_paths():
     shared = ego_rollout(state, paths, v, 40, path_index=index)
     repeated = ego_rollout(state, paths[index], v, 40)
     np.testing.assert_allclose(shared.poses, repeated.poses, atol=1e-12)
+
+
+def test_a_tabulated_path_rolls_out_and_steers_like_its_points():
+    """One rollout_table per frame — the experts' plan — gives the rollouts and the deployed controller's
+    controls exactly what the raw path gives, whichever uses the table first."""
+    controller = DrivingController()
+    path = curved()[:900]
+    state = np.array([0.0, 0.2, 0.0, 10.0])
+    v, index = np.array([10.0, 10.0, 0.0]), np.zeros(3, dtype=np.int64)
+    cs = controller.initial_state(1)
+    raw = ego_rollout(state, path[None], v, 50, path_index=index)
+    u_raw, _ = controller.controls(state[None], path[None], np.array([10.0]), cs)
+    for rollout_first in (True, False):
+        table = rollout_table(path[None])
+        if not rollout_first:
+            u, _ = controller.controls(state[None], table, np.array([10.0]), cs)
+        tab = ego_rollout(state, table, v, 50, path_index=index)
+        if rollout_first:
+            u, _ = controller.controls(state[None], table, np.array([10.0]), cs)
+        np.testing.assert_array_equal(u, u_raw)
+        for name in ("poses", "speeds", "controls"):
+            np.testing.assert_array_equal(getattr(tab, name), getattr(raw, name))
 
 
 @pytest.mark.parametrize("speed", [5.0, 10.0, 15.0, 20.0])

@@ -59,9 +59,11 @@ def pid_step(error: np.ndarray, state: PIDState, kp: float, ki: float, kd: float
     errors = state.errors[1:] + (error,)
     total = state.total + (error - state.errors[0])
     count = min(state.count + 1, len(errors))
-    out = kp * error
-    if count >= 2:
-        out = out + (ki * (total / count) + kd * (error - state.errors[-1]))
+    if count < 2:
+        return kp * error, PIDState(errors, total, count)
+    # kp·e + ki·total/count + kd·(e − last), gathered into five operations instead of seven: the lateral
+    # PID runs every rollout frame on a few rows, where each numpy call costs more than its arithmetic.
+    out = (kp + kd) * error + ((ki / count) * total - kd * state.errors[-1])
     return out, PIDState(errors, total, count)
 
 
@@ -122,35 +124,39 @@ class LateralController:
         paths: PathTable,
         xy: np.ndarray,
         yaw: np.ndarray,
-        lookahead_m: np.ndarray,
+        ahead_m: np.ndarray,
         state: PIDState,
         hint: np.ndarray | None = None,
         window: np.ndarray | None = None,
-        advance_m: np.ndarray | None = None,
     ):
         """One frame for B vehicles, vehicle b on the path of query b of ``paths``.
 
-        Args: ``xy (B,)`` positions as complex numbers x + iy [m]; ``yaw (B,)`` [rad]; ``lookahead_m (B,)``
-        (:meth:`lookahead_m` of the speed); ``state``. The search hint: ``hint (B,)`` segment rows and
-        ``window (W,)`` offsets narrow the closest-point search (:meth:`PathTable.project`) — None searches
-        the whole path; ``advance_m (B,)``, how far each vehicle moves before the next call, makes the
-        returned hint the segment that far along the path (the next search's centre).
+        Args: ``xy (B,)`` positions as complex numbers x + iy [m]; ``yaw (B,)`` [rad]; ``ahead_m``: the
+        look-ahead ``(B,)`` [m] (:meth:`lookahead_m` of the speed) — or ``(B, 2)``, the look-ahead and how far
+        each vehicle moves before the next call, and the returned hint is then the segment that far along
+        the path (the next search's centre; one arc-length lookup answers both); ``state``. The search
+        hint: ``hint (B,)`` segment rows and ``window (W,)`` offsets narrow the closest-point search
+        (:meth:`PathTable.project`) — None searches the whole path.
         Returns ``(steer (B,) ∈ [-1, 1], new_state, hint (B,))``.
         """
         s, seg = paths.project(xy, hint, window)
-        target = paths.point_at(s + lookahead_m)
-        if advance_m is not None:
-            seg = paths.rows_at(s + advance_m)
+        if ahead_m.ndim == 1:
+            target = paths.point_at(s + ahead_m)
+        else:
+            along = s[:, None] + ahead_m
+            rows = paths.rows_at(along)
+            target, seg = paths.point_on(along[:, 0], rows[:, 0]), rows[:, 1]
         local = (target - xy) * np.exp(-1j * yaw)  # the look-ahead point in the ego frame
         error = np.arctan2(local.imag, local.real) * _RAD_TO_ERROR
         p = self.params
         steer, state = pid_step(error, state, p.kp, p.ki, p.kd)
         return np.minimum(np.maximum(steer, _MINUS_ONE), _ONE), state, seg
 
-    def __call__(self, ego: np.ndarray, path: np.ndarray, state: PIDState, cum: np.ndarray | None = None):
-        """Args: ego ``(B, 4)`` state; path ``(B, P, 2)`` world polylines; state; optional ``cum (B, P)``.
+    def __call__(self, ego: np.ndarray, path: np.ndarray | PathTable, state: PIDState, cum: np.ndarray | None = None):
+        """Args: ego ``(B, 4)`` state; path ``(B, P, 2)`` world polylines, or a :class:`PathTable` of B
+        queries on them (reach ≥ :attr:`max_lookahead_m`); state; optional ``cum (B, P)``.
         Returns ``(steer (B,) ∈ [-1, 1], new_state)``."""
-        paths = PathTable(path, cum, reach_m=self.max_lookahead_m)
+        paths = path if isinstance(path, PathTable) else PathTable(path, cum, reach_m=self.max_lookahead_m)
         xy = ego[:, State.X] + 1j * ego[:, State.Y]
         steer, state, _ = self.step(paths, xy, ego[:, State.YAW], self.lookahead_m(ego[:, State.SPEED]), state)
         return steer, state
@@ -216,8 +222,9 @@ class DrivingController:
         brake_below: float | None = None,
         cum: np.ndarray | None = None,
     ):
-        """Args: ego ``(B, 4)``, path ``(B, P, 2)``, desired_speed ``(B,)`` [m/s]; ``brake_below`` defaults
-        to the target-speed threshold (expert plans / Alg. 1). Returns ``(controls (B, 3), new_state)``."""
+        """Args: ego ``(B, 4)``, path ``(B, P, 2)`` (or a :class:`PathTable` of them), desired_speed ``(B,)``
+        [m/s]; ``brake_below`` defaults to the target-speed threshold (expert plans / Alg. 1).
+        Returns ``(controls (B, 3), new_state)``."""
         brake_below = self.longitudinal.params.target_brake_speed if brake_below is None else brake_below
         steer, lat = self.lateral(ego, path, state.lateral, cum)
         throttle, brake, lon = self.longitudinal(ego[:, State.SPEED], desired_speed, state.longitudinal, brake_below)

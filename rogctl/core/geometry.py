@@ -12,6 +12,7 @@ closest point / point at an arc length of a polyline (:class:`PathTable`) behind
 from __future__ import annotations
 
 from enum import IntEnum
+from copy import copy
 from functools import cached_property, lru_cache
 
 import numpy as np
@@ -217,9 +218,9 @@ _ZERO, _ONE = np.float64(0.0), np.float64(1.0)
 
 
 @lru_cache(maxsize=None)
-def _arange(n: int) -> np.ndarray:
-    """A shared, read-only ``np.arange(n)`` (row indices of per-frame gathers)."""
-    out = np.arange(n)
+def _row_starts(n: int, k: int) -> np.ndarray:
+    """A shared, read-only ``np.arange(n) * k``: where each row starts in a flat ``(n, k)`` array."""
+    out = np.arange(n) * k
     out.flags.writeable = False
     return out
 
@@ -242,12 +243,28 @@ _SLIDE_AHEAD, _SLIDE_BACK = np.arange(-1, _SLIDE - 1), np.arange(2 - _SLIDE, 2)
 def _closest(z: np.ndarray, a: np.ndarray, ab: np.ndarray, f: np.ndarray):
     """The closest to points ``z (B,)`` of K candidate segments each, given by start ``a``, direction ``ab``
     and projection factor ``f = conj(ab)/|ab|²`` ``(B, K)`` (complex): ``(column (B,), foot parameter
-    t ∈ [0, 1] (B,))``. Ties go to the earlier column. The one foot-point computation of
-    :class:`PathTable`, global or windowed."""
+    t ∈ [0, 1] (B,), flat index (B,) of the column in a (B, K) array)``. Ties go to the earlier column.
+    The one foot-point computation of :class:`PathTable`, global or windowed."""
     ap = z[:, None] - a
     t = np.minimum(np.maximum((ap * f).real, _ZERO), _ONE)
     best = np.abs(ap - t * ab).argmin(1)
-    return best, t[_arange(len(z)), best]
+    flat = best + _row_starts(*a.shape)  # take() on it: half the cost of indexing by (rows, best)
+    return best, t.take(flat), flat
+
+
+def _tabulated(build):
+    """A :class:`PathTable` table built on first use and kept in the table's ``_tables`` dict, which the
+    copies of :meth:`PathTable.for_rows` share (``cached_property`` would cache per copy)."""
+    name = build.__name__
+
+    def get(self):
+        tables = self._tables
+        if name not in tables:
+            tables[name] = build(self)
+        return tables[name]
+
+    get.__doc__ = build.__doc__
+    return property(get)
 
 
 class PathTable:
@@ -262,7 +279,8 @@ class PathTable:
     with no clipping: a copy interpolates exactly like its segment and, after the end, projects like it
     (ties go to the segment itself); the copies before the start never win a search.
 
-    The tables are built on first use, in two groups: the closest-point search (``a`` segment start —
+    The tables are built on first use — and shared by the copies :meth:`for_rows` makes for other
+    queries on the same paths —, in two groups: the closest-point search (``a`` segment start —
     moved far away where a segment must never win: the copies before the start and zero-length segments,
     whose neighbours hold the same point —, ``ab`` direction, ``f`` projection factor conj(ab)/|ab|²,
     ``s0_length`` arc length at the start + i·length [m]) and arc-length lookups (``c0``, ``c1`` the
@@ -297,6 +315,7 @@ class PathTable:
         if cum is None:  # arc_length(paths), from the segments at hand
             cum = _cumulative_length(self.len2)
         self.cum = np.asarray(cum, dtype=np.float64)
+        self._tables = {}  # built on first use, shared with for_rows copies (see _tabulated)
         self.n_points = P
         self.rows_per_path = P - 1 + 2 * self.pad
         self.first_row = self.rows * self.rows_per_path + self.pad
@@ -313,14 +332,18 @@ class PathTable:
         s0_length.real = s0
         np.subtract(self.cum[:, 1:], s0, out=s0_length.imag)
 
-    @cached_property
+    @_tabulated
     def _segments(self):
-        """The search columns per path, ``(G, P − 1)`` each (global searches)."""
+        """The search columns per path, ``(G, P − 1)`` each (global searches). A table made for windowed
+        searches (``pad`` > 1) builds :attr:`_search` anyway, and these are views of its middles then."""
+        if self.pad > 1:
+            G, n = self.ab.shape
+            return tuple(table.reshape(G, self.rows_per_path)[:, self.pad : self.pad + n] for table in self._search)
         columns = tuple(np.empty_like(self.ab) for _ in range(4))
         self._write_segments(*columns)
         return columns
 
-    @cached_property
+    @_tabulated
     def _search(self):
         """The search columns as padded flat tables ``(G·Q,)`` (windowed searches), written straight into
         the padded tables: a rollout needs only these, never :attr:`_segments` itself."""
@@ -330,9 +353,22 @@ class PathTable:
         (a, _), *rest = tables
         return (_fill_pads(a, self.pad, left=self._FAR), *(_fill_pads(table, self.pad) for table, _ in rest))
 
-    @cached_property
-    def _lookup(self):
-        pad, G, P = self.pad, len(self.cum), self.n_points
+    def for_rows(self, rows: np.ndarray) -> "PathTable":
+        """The same paths queried on ``rows (B,)`` (e.g. ``np.zeros(B, int)``: B queries on path 0), sharing
+        every table built so far: one tabulation serves the sim's controller and a batch of rollouts."""
+        other = copy(self)
+        other.rows = np.asarray(rows, dtype=np.int64)
+        other.first_row = other.rows * self.rows_per_path + self.pad
+        other.__dict__.pop("_key_offset", None)
+        return other
+
+    @_tabulated
+    def _arc_tables(self):
+        """Arc-length lookups, whatever the queries: ``c0``, ``c1`` (flat, padded like the search tables)
+        and ``knots (G·Q,)``, each path's arc lengths shifted by ``g·span`` and padded to its ``Q`` segment
+        rows — ``pad − 1`` entries below and ``pad`` above any key of the path —, so that a key's
+        ``searchsorted`` index is its segment row (before the start and past the end: the end copies)."""
+        pad, G, P, Q = self.pad, len(self.cum), self.n_points, self.rows_per_path
         s0 = self.cum[:, :-1]
         c1, c1_mid = _padded_empty(G, P - 1, pad)
         _scale_into(c1_mid, self.ab, 1.0 / np.maximum(self.cum[:, 1:] - s0, 1e-9))
@@ -340,14 +376,24 @@ class PathTable:
         start = self.points[:, :-1]
         np.subtract(start.real, s0 * c1_mid.real, out=c0_mid.real)
         np.subtract(start.imag, s0 * c1_mid.imag, out=c0_mid.imag)
-        span = float(self.cum[:, -1].max(initial=0.0)) + 2.0 * self.reach_m + 1.0
-        return (
-            _fill_pads(c0, pad),
-            _fill_pads(c1, pad),
-            (self.cum + (np.arange(G) * span)[:, None]).reshape(-1),
-            self.rows * span,
-            self.rows * (self.rows_per_path - P) + (pad - 1),  # knot k of path g ends segment k − g·P − 1
-        )
+        span, reach = self._span, self.reach_m
+        shift = (np.arange(G) * span)[:, None]
+        knots = np.empty((G, Q))
+        knots[:, : pad - 1] = shift - (reach + 0.5)
+        knots[:, pad - 1 : pad - 1 + P] = self.cum + shift
+        knots[:, pad - 1 + P :] = shift + (span - reach - 0.5)
+        return _fill_pads(c0, pad), _fill_pads(c1, pad), knots.reshape(-1)
+
+    @_tabulated
+    def _span(self) -> float:
+        """Arc length between the shifts of consecutive paths' knots [m]: each path's keys lie within
+        ``reach_m`` of its own ends."""
+        return float(self.cum[:, -1].max(initial=0.0)) + 2.0 * self.reach_m + 1.0
+
+    @cached_property
+    def _key_offset(self) -> np.ndarray | None:
+        """``(B,)`` the shift of each query's path's knots; None when every query is on path 0."""
+        return self.rows * self._span if self.rows.any() else None
 
     def project(self, z: np.ndarray, hint: np.ndarray | None = None, window: np.ndarray | None = None):
         """Closest points on the queries' paths to points ``z (B,)`` (complex).
@@ -361,16 +407,15 @@ class PathTable:
         Returns ``(s (B,) [m], row (B,))``: arc length of the closest point and its segment row (a hint
         for the next search; :meth:`segment_index` gives the index in the path).
         """
-        b = _arange(len(z))
         if hint is None:
             a, ab, f, s0_length = (column[self.rows] for column in self._segments)  # (B, P-1) each
-            j, t = _closest(z, a, ab, f)
-            s0_length = s0_length[b, j]
+            j, t, flat = _closest(z, a, ab, f)
+            s0_length = s0_length.take(flat)
             return s0_length.real + t * s0_length.imag, self.first_row + j
         a, ab, f, s0_length = self._search
         idx = hint[:, None] + window
-        best, t = _closest(z, a.take(idx), ab.take(idx), f.take(idx))
-        row = idx[b, best]
+        best, t, flat = _closest(z, a.take(idx), ab.take(idx), f.take(idx))
+        row = idx.take(flat)
         # Where the closest is at the window's edge, the distance may fall further beyond: search on in
         # that direction, a slide at a time. A slide starts one row behind the closest so far (a row
         # known to be farther, so only the far edge can be a new edge).
@@ -381,8 +426,8 @@ class PathTable:
                 r = np.flatnonzero(edge)
                 on = forward[r]
                 idx = row[r, None] + np.where(on[:, None], _SLIDE_AHEAD, _SLIDE_BACK)
-                best, t[r] = _closest(z[r], a.take(idx), ab.take(idx), f.take(idx))
-                row[r] = idx[_arange(len(r)), best]
+                best, t[r], flat = _closest(z[r], a.take(idx), ab.take(idx), f.take(idx))
+                row[r] = idx.take(flat)
                 edge = np.zeros(len(z), dtype=bool)
                 edge[r] = np.where(on, best == _SLIDE - 1, best == 0)
         s0_length = s0_length.take(row)
@@ -415,21 +460,20 @@ class PathTable:
     def rows_at(self, s: np.ndarray) -> np.ndarray:
         """Segment rows holding arc lengths ``s (B, ...)`` [m]; before the start and past the end, the end
         segments' copies."""
-        _, _, knots, key_offset, row_offset = self._lookup
-        if s.ndim > 1:
-            extra = (slice(None),) + (None,) * (s.ndim - 1)
-            key_offset, row_offset = key_offset[extra], row_offset[extra]
-        return knots.searchsorted(s + key_offset, side="right") + row_offset
+        keys, offset = s, self._key_offset
+        if offset is not None:
+            keys = s + (offset if s.ndim == 1 else offset.reshape((-1,) + (1,) * (s.ndim - 1)))
+        return self._arc_tables[2].searchsorted(keys, side="right")
+
+    def point_on(self, s: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """Complex points at arc lengths ``s`` on segment rows ``row`` (:meth:`rows_at` of ``s``), same shape."""
+        c0, c1, _ = self._arc_tables
+        return c0.take(row) + s * c1.take(row)
 
     def point_at(self, s: np.ndarray) -> np.ndarray:
         """Complex points at arc lengths ``s (B, ...)`` [m] along the queries' paths; before the start and
         past the end the paths extend along their end segments."""
-        c0, c1, knots, key_offset, row_offset = self._lookup
-        if s.ndim > 1:
-            extra = (slice(None),) + (None,) * (s.ndim - 1)
-            key_offset, row_offset = key_offset[extra], row_offset[extra]
-        row = knots.searchsorted(s + key_offset, side="right") + row_offset
-        return c0.take(row) + s * c1.take(row)
+        return self.point_on(s, self.rows_at(s))
 
 
 def project_on_path(path: np.ndarray, points: np.ndarray, cum: np.ndarray | None = None):

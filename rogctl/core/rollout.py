@@ -104,6 +104,19 @@ class EgoRollout:
         return EgoRollout(self.poses[:, :horizon], self.speeds[:, :horizon], self.controls[:, :horizon], self.initial_state)
 
 
+ROLLOUT_PAD = 8
+"""Pad of a rollout's path table: the farthest :meth:`PathTable.project`'s slides reach from a segment."""
+
+
+def rollout_table(paths: np.ndarray, cum: np.ndarray | None = None, reach_m: float = 1000.0) -> PathTable:
+    """``paths (G, P, 2)`` tabulated for :func:`ego_rollout` (pass it as ``paths``). One table per frame
+    can serve a plan's rollouts, the closest point and look-ahead of the deployed controller
+    (:meth:`~rogctl.core.control.DrivingController.controls`) and its path points
+    (:meth:`PathTable.point_at`): each is built once then, not once per use. ``reach_m`` ≥ the controller's
+    look-ahead plus the distance a frame covers."""
+    return PathTable(paths, cum, pad=ROLLOUT_PAD, reach_m=reach_m)
+
+
 def ego_rollout(
     state: np.ndarray,
     paths: np.ndarray,
@@ -126,7 +139,8 @@ def ego_rollout(
         state: ``(4,)`` the ego's current x, y, yaw, speed.
         paths: ``(B, P, 2)`` candidate paths, world frame (P ≥ 2) — or ``(G, P, 2)`` shared paths when
             ``path_index (B,)`` says which path each candidate follows (candidates that differ only in
-            target speed then share the per-path precomputation).
+            target speed then share the per-path precomputation) — or those paths already tabulated
+            (:func:`rollout_table`).
         v_targets: ``(B,)`` (or scalar) target speeds [m/s].
         horizon: H frames.
         controller_state: the sim ego's controller windows (batch 1); replicated for every candidate
@@ -172,9 +186,13 @@ def ego_rollout(
     """
     controller = controller or DrivingController()
     state = np.asarray(state, dtype=np.float64).reshape(4)
-    paths = np.ascontiguousarray(paths, dtype=np.float64)
-    assert paths.ndim == 3 and paths.shape[2] == 2 and paths.shape[1] >= 2, paths.shape
-    G, P, _ = paths.shape
+    if isinstance(paths, PathTable):
+        assert paths.pad >= ROLLOUT_PAD, "tabulate rollout paths with rollout_table()"
+        G = len(paths.points)
+    else:
+        paths = np.ascontiguousarray(paths, dtype=np.float64)
+        assert paths.ndim == 3 and paths.shape[2] == 2 and paths.shape[1] >= 2, paths.shape
+        G = len(paths)
     path_index = np.arange(G) if path_index is None else np.asarray(path_index, dtype=np.int64)
     B = len(path_index)
     H = int(horizon)
@@ -220,10 +238,15 @@ def ego_rollout(
     throttle, brake, v_start, distance, v_next = np.array(profiles)[which].transpose(2, 1, 0)  # (H, B) each
 
     # --- 2. the paths, tabulated once ---------------------------------------------------------------------
-    lookahead = lateral.lookahead_m(v_start)  # (H, B)
+    # per frame and candidate: the look-ahead, and how far the ego moves (the next search's centre)
+    ahead = np.stack([lateral.lookahead_m(v_start), distance], axis=-1)  # (H, B, 2)
     window = np.arange(-2, 3)  # segment rows searched around the one the ego is expected on
     reach = lateral.max_lookahead_m + float(distance.max())
-    table = PathTable(paths, rows=path_index, pad=8, reach_m=reach)  # pad: PathTable.project's slides
+    if isinstance(paths, PathTable):
+        assert paths.reach_m >= reach, (paths.reach_m, reach)
+        table = paths.for_rows(path_index)
+    else:
+        table = rollout_table(paths, reach_m=reach).for_rows(path_index)
     xy0 = state[State.X] + 1j * state[State.Y]
     hint = table.nearest_vertex_row(xy0)
 
@@ -234,7 +257,7 @@ def ego_rollout(
     xys, yaws, steers = [], [], []
     for k in range(H):
         # the hint: where the ego will be on the path next frame (it moves distance[k] in this one)
-        steer, lat, hint = lateral.step(table, xy, yaw, lookahead[k], lat, hint, window, distance[k])
+        steer, lat, hint = lateral.step(table, xy, yaw, ahead[k], lat, hint, window)
         xy, yaw = ego_pose_step(xy, yaw, distance[k], steer, params)
         xys.append(xy), yaws.append(yaw), steers.append(steer)
     xys = np.array(xys)  # (H, B), written column by column below: one copy each, no stacked temporaries
