@@ -35,7 +35,7 @@ import numpy as np
 from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig
-from rogctl.core.geometry import Box, arc_length, boxes_overlap, interpolate_path, project_on_path, to_local, wrap_angle
+from rogctl.core.geometry import Box, PathTable, arc_length, as_complex, as_points, boxes_overlap, to_local, wrap_angle
 from rogctl.core.kinematics import DT_S, EGO_PARAMS, State
 from rogctl.core.rollout import (
     EgoRollout,
@@ -44,6 +44,7 @@ from rogctl.core.rollout import (
     ego_rollout,
     forecast_actor_states,
     rollout_from_states,
+    rollout_table,
 )
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 from rogctl.core.sim.lanes import lane_coordinates
@@ -144,15 +145,18 @@ def route_actors(world, actors: ActorArrays, config: PDMLiteConfig, lane_change:
         idx = np.array([max(len(route.s) - 2, 0), len(route.s) - 1])
     # The line continues straight beyond both ends of the route window, so an actor past the route's
     # end gets its offset from that extension, not its distance to the route's end point (which is
-    # what project_on_path reports there).
+    # what PathTable.offset reports there).
     line = route.points[idx]
     reach = config.leading_range_m + config.trailing_range_m
     head, tail = line[1] - line[0], line[-1] - line[-2]
     line = np.vstack([line[0] - reach * head / max(np.hypot(*head), 1e-9), line, line[-1] + reach * tail / max(np.hypot(*tail), 1e-9)])
     idx = np.r_[idx[0], idx, idx[-1]]
     cum = arc_length(line)
-    pts = np.vstack([world.ego_state[None, :2], actors.xy])
-    s, lat, seg = project_on_path(np.broadcast_to(line, (N + 1,) + line.shape), pts, np.broadcast_to(cum, (N + 1, len(cum))))
+    # the ego and every actor on the one line: a table of N + 1 queries on a single path
+    table = PathTable(line[None], cum[None], rows=np.zeros(N + 1, dtype=np.int64))
+    pts = as_complex(np.vstack([world.ego_state[None, :2], actors.xy]))
+    s, row = table.project(pts)
+    lat, seg = table.offset(pts, row), table.segment_index(row)
     s_rel = s[1:] - s[0]
     lat = lat[1:]
     near = idx[seg[1:]]
@@ -224,6 +228,8 @@ class NominalPlan:
     """Everything PDM-Lite decided this frame; RoG reuses it.
 
     path: ``(P, 2)`` nominal path, world frame, at 0.1 m (route points ``route_i0 …``) · cum: ``(P,)`` ·
+    table: the path tabulated once for the frame (:func:`~rogctl.core.rollout.rollout_table`: projections,
+    rollouts, geo and the controls) ·
     s_ego: the ego's arc length on it · actors: the actors considered (mask and detection radius) ·
     where: their :class:`RouteActors` · states: ``(N, H_plan, 4)`` their forecast · speed_cap: min(limit,
     flow, junction cap) · idm_speed: after IDM · target_speed: after PDM-Collision · hazard_index: row of
@@ -236,6 +242,7 @@ class NominalPlan:
     ego: np.ndarray
     path: np.ndarray
     cum: np.ndarray
+    table: PathTable
     route_i0: int
     s_ego: float
     actors: ActorArrays
@@ -259,10 +266,19 @@ class NominalPlan:
         return int(self.actors.ids[self.actor_index]) if self.actor_index >= 0 else -1
 
 
-def plan_points(path: np.ndarray, cum: np.ndarray, s_ego: float, pose: np.ndarray, config: PDMLiteConfig) -> np.ndarray:
-    """``geo``: ``(10, 2)`` path points at 2 … 20 m of arc length past the ego's projection, ego frame."""
+def plan_points(table: PathTable, s_ego: float, pose: np.ndarray, config: PDMLiteConfig) -> np.ndarray:
+    """``geo``: ``(10, 2)`` points at 2 … 20 m of arc length past the ego's projection ``s_ego`` on the path
+    of ``table`` (one query; extended straight past its end), ego frame."""
     s = s_ego + config.geo_spacing_m * np.arange(1, config.plan_points + 1)
-    return to_local(interpolate_path(path[None], s[None], cum[None])[0], pose)
+    return to_local(as_points(table.point_at(s[None]))[0], pose)
+
+
+def path_frame(path: np.ndarray, ego: np.ndarray) -> tuple[np.ndarray, PathTable, float]:
+    """A frame's path ``(P, 2)`` prepared once: ``(cum (P,), table, the ego's arc length on it)``."""
+    cum = arc_length(path)
+    table = rollout_table(path[None], cum[None])
+    s, _ = table.project(ego[None, State.X] + 1j * ego[None, State.Y])
+    return cum, table, float(s[0])
 
 
 def temporal_points(rollout: EgoRollout, row: int, pose: np.ndarray, config: PDMLiteConfig) -> np.ndarray:
@@ -289,14 +305,13 @@ class PDMLiteExpert:
         # 1.–4. nominal path, target speed, PDM-Collision, plan output (see plan())
         plan = self.plan(world)
         # 5. controls: (nominal path, target speed) through the shared controller
-        controls = self.drive(plan.ego, plan.path, plan.target_speed, plan.cum)
+        controls = self.drive(plan.ego, plan.table, plan.target_speed)
         return DriverOutput(controls, plan.geo, plan.temp, plan.target_speed, self.info(plan))
 
-    def drive(self, ego: np.ndarray, path: np.ndarray, target_speed: float, cum: np.ndarray | None = None) -> np.ndarray:
-        """Controls ``(3,)`` for (path, target speed) through the shared controller; steps its windows."""
-        controls, self.state = self.controller.controls(
-            ego[None], path[None], np.array([target_speed]), self.state, cum=None if cum is None else cum[None]
-        )
+    def drive(self, ego: np.ndarray, path: PathTable, target_speed: float) -> np.ndarray:
+        """Controls ``(3,)`` for (path, target speed) through the shared controller; steps its windows.
+        ``path``: the frame's tabulated path (one query, :func:`path_frame`)."""
+        controls, self.state = self.controller.controls(ego[None], path, np.array([target_speed]), self.state)
         return controls[0]
 
     @staticmethod
@@ -330,9 +345,7 @@ class PDMLiteExpert:
             path = route.window(world.progress_s - cfg.path_back_m, world.progress_s + ahead)
         else:
             path, route_i0 = path
-        cum = arc_length(path)
-        s_ego, _, _ = project_on_path(path[None], ego[None, :2], cum[None])
-        s_ego = float(s_ego[0])
+        cum, table, s_ego = path_frame(path, ego)
 
         # The actors PDM-Lite sees: the mask (FoV alignment) and the detection radius.
         actors = world.actors()
@@ -376,7 +389,7 @@ class PDMLiteExpert:
         horizon = cfg.collision_horizon_lane_change if lane_change else cfg.collision_horizon
         states = forecast_actor_states(actors, max(cfg.plan_horizon, horizon))
         rollouts = ego_rollout(
-            ego, path[None], np.array([idm_speed, idm_speed, 0.0]), cfg.plan_horizon, self.state, self.controller,
+            ego, table, np.array([idm_speed, idm_speed, 0.0]), cfg.plan_horizon, self.state, self.controller,
             allow_brake=np.array([False, True, True]), path_index=np.zeros(3, dtype=np.int64),
         )
         forecast = rollouts.select([0]).head(horizon)
@@ -395,10 +408,10 @@ class PDMLiteExpert:
         # 4. Plan output: geo along the path, temp from the Alg. 1 rollout of (path, target speed).
         rollout = rollouts.select([1 if target == idm_speed else 2])
         pose = ego[:3]
-        geo = plan_points(path, cum, s_ego, pose, cfg)
+        geo = plan_points(table, s_ego, pose, cfg)
         temp = temporal_points(rollout, 0, pose, cfg)
         return NominalPlan(
-            ego=ego, path=path, cum=cum, route_i0=route_i0, s_ego=s_ego, actors=actors, where=where, states=states,
+            ego=ego, path=path, cum=cum, table=table, route_i0=route_i0, s_ego=s_ego, actors=actors, where=where, states=states,
             near_lane_change=lane_change, speed_cap=float(speed_cap), idm_speed=float(idm_speed), target_speed=float(target),
             hazard_index=hazard_index, actor_index=actor_index, overlap_frames=overlap, emergency_stop=bool(emergency),
             forecast=forecast, rollout=rollout, geo=geo, temp=temp,

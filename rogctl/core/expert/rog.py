@@ -35,8 +35,8 @@ import numpy as np
 from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig, RogConfig
-from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, plan_points, temporal_points
-from rogctl.core.geometry import Box, arc_length, interpolate_path, path_headings, project_on_path
+from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, path_frame, plan_points, temporal_points
+from rogctl.core.geometry import Box, as_complex, interpolate_path, path_headings
 from rogctl.core.kinematics import State
 from rogctl.core.rollout import ActorRollout, EgoRollout, ego_rollout, first_collision, rollout_from_states
 from rogctl.core.sim.fov import in_fov
@@ -216,16 +216,15 @@ class RogExpert(PDMLiteExpert):
                 held, self._held = None, None
         plan = held if held is not None else self.plan(world, mask)
         replan = self.expand(world, plan) if plan.emergency_stop else None
-        path, target, geo, temp = plan.path, plan.target_speed, plan.geo, plan.temp
+        path, table, target, geo, temp = plan.path, plan.table, plan.target_speed, plan.geo, plan.temp
         applied = bool(replan is not None and replan.success and self.expansion)
         if applied:
             path, target = replan.path, replan.v_target
-            cum = arc_length(path)
-            s_ego = float(project_on_path(path[None], ego[None, :2], cum[None])[0][0])
-            geo = plan_points(path, cum, s_ego, ego[:3], self.config)
+            _, table, s_ego = path_frame(path, ego)
+            geo = plan_points(table, s_ego, ego[:3], self.config)
             temp = temporal_points(replan.rollout, 0, ego[:3], self.config)
             self._held = (path, plan.route_i0, replan.shift_m[1])
-        controls = self.drive(plan.ego, path, target)
+        controls = self.drive(plan.ego, table, target)
         info = self.info(plan)
         actor_id = plan.actor_id
         visible = None
@@ -303,7 +302,7 @@ class RogExpert(PDMLiteExpert):
         f0, f1 = plan.overlap_frames
         if f0 >= 0:
             xy = plan.forecast.poses[0, [f0, f1], :2]
-            s, _, _ = project_on_path(np.broadcast_to(plan.path, (2,) + plan.path.shape), xy, np.broadcast_to(plan.cum, (2, len(plan.cum))))
+            s, _ = plan.table.for_rows(np.zeros(2, dtype=np.int64)).project(as_complex(xy))
             return float(s[0]), float(s[1])
         s_actor = plan.s_ego + float(plan.where.s_rel[o])
         half = 0.5 * (ego_length + float(plan.actors.boxes[o, Box.LENGTH]))
