@@ -12,7 +12,6 @@ import contextlib
 import io
 import os
 import shutil
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings

@@ -189,7 +189,6 @@ def test_brake_modes_at_one_target_equal_their_own_rollouts(speed, v_target):
 
 
 def test_shared_paths_equal_repeated_paths():
-    controller = DrivingController()
     paths = np.stack([p[:900] for p in (straight(), curved(), straight(y=1.5))])
     index = np.array([0, 1, 2, 0, 1, 2])
     v = np.array([10.0, 10.0, 10.0, 0.0, 0.0, 5.0])

@@ -20,7 +20,7 @@ import polars as pl
 
 from rogctl.core.dataset import ShardStore, build_provenance
 from rogctl.core.parallel import TaskFailure
-from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world, dagger_routes
+from rogctl.core.sim.benchmarks import RouteSpec, build_route_world, dagger_routes
 from rogctl.core.sim.world import WorldConfig
 from rogctl.core.stage import StageBackend, assemble_stage, run_route_stage
 from rogctl.core.triggers import TriggerConfig
