@@ -246,7 +246,7 @@ def ego_rollout(
         assert paths.reach_m >= reach, (paths.reach_m, reach)
         table = paths.for_rows(path_index)
     else:
-        table = rollout_table(paths, reach_m=reach).for_rows(path_index)
+        table = PathTable(paths, rows=path_index, pad=ROLLOUT_PAD, reach_m=reach)
     xy0 = state[State.X] + 1j * state[State.Y]
     hint = table.nearest_vertex_row(xy0)
 

@@ -277,7 +277,7 @@ def path_frame(path: np.ndarray, ego: np.ndarray) -> tuple[np.ndarray, PathTable
     """A frame's path ``(P, 2)`` prepared once: ``(cum (P,), table, the ego's arc length on it)``."""
     cum = arc_length(path)
     table = rollout_table(path[None], cum[None])
-    s, _ = table.project(ego[None, State.X] + 1j * ego[None, State.Y])
+    s, _ = table.project(as_complex(ego[None, :2]))
     return cum, table, float(s[0])
 
 

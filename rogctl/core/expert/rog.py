@@ -36,7 +36,7 @@ from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig, RogConfig
 from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, path_frame, plan_points, temporal_points
-from rogctl.core.geometry import Box, as_complex, interpolate_path, path_headings
+from rogctl.core.geometry import Box, as_complex, as_points, path_headings
 from rogctl.core.kinematics import State
 from rogctl.core.rollout import ActorRollout, EgoRollout, ego_rollout, first_collision, rollout_from_states
 from rogctl.core.sim.fov import in_fov
@@ -313,7 +313,7 @@ class RogExpert(PDMLiteExpert):
         stands when it hardly moves sideways — with the shifted paths and their lane validity."""
         rc = self.rog_config
         cum = plan.cum
-        p = interpolate_path(plan.path[None], np.array([[s_first]]), cum[None])[0, 0]
+        p = as_points(plan.table.point_at(np.array([[s_first]])))[0, 0]
         i = int(np.clip(np.searchsorted(cum, s_first), 0, len(cum) - 2))
         d = plan.path[i + 1] - plan.path[i]
         normal = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9)
