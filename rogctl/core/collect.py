@@ -39,14 +39,11 @@ def sample_row(
     frames_to_event: int = 0,
     student: DriverOutput | None = None,
     source: str | None = None,
-    frame: int | None = None,
-    actor_id: int | None = None,
-    actor_visible: bool | None = None,
 ) -> dict:
     """One ``samples`` row for the current frame of ``world``: observation, expert label, context.
 
-    ``actor_id``/``actor_visible`` override the expert's responsible actor (an infraction's actor
-    for pre-takeover frames); ``frame`` overrides the world's frame (rows built after the fact)."""
+    Built at that frame, since it reads the world's state then (a frame a takeover window claims
+    later gets its window's fields from :func:`claimed_row`)."""
     info = expert.info
     return {
         "run_id": run_id,
@@ -54,7 +51,7 @@ def sample_row(
         "scenario": world.meta.scenario,
         "variant": world.meta.variant,
         "seed": world.meta.seed,
-        "frame": world.frame if frame is None else frame,
+        "frame": world.frame,
         "phase": phase,
         "trigger": trigger,
         "event_type": event_type,
@@ -71,10 +68,19 @@ def sample_row(
         "ego_speed": float(world.ego_state[3]),
         "rttc": float(info.get("rttc", np.inf)),
         "ttc": float(ttc),
-        "actor_id": int(info.get("actor_id", -1)) if actor_id is None else int(actor_id),
-        "actor_visible": bool(info.get("actor_visible", False)) if actor_visible is None else bool(actor_visible),
+        "actor_id": int(info.get("actor_id", -1)),
+        "actor_visible": bool(info.get("actor_visible", False)),
         "source": source or ("pretrain" if phase == "pretrain" else "post"),
     }
+
+
+def claimed_row(row: dict, *, phase: str, trigger: str, event_type: str, event_id: int, frames_to_event: int, **overrides) -> dict:
+    """A :func:`sample_row` of an earlier frame, claimed by a takeover window: its phase and event fields
+    set, and ``overrides`` of row fields (``controller``; ``actor_id``/``actor_visible``: an infraction's
+    actor for pre-takeover frames)."""
+    unknown = set(overrides) - set(row)
+    assert not unknown, f"not sample fields: {sorted(unknown)}"
+    return {**row, "phase": phase, "trigger": trigger, "event_type": event_type, "event_id": event_id, "frames_to_event": frames_to_event, **overrides}
 
 
 @dataclass(frozen=True)

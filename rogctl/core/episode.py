@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rogctl.core.collect import sample_row
+from rogctl.core.collect import claimed_row, sample_row
 from rogctl.core.driver import Driver, DriverOutput
 from rogctl.core.policy.featurizer import FeaturizerConfig, featurize
 from rogctl.core.sim.fov import in_fov
@@ -33,8 +33,7 @@ class BufferedFrame:
     """What a frame leaves behind until we know whether a window claims it."""
 
     frame: int
-    row_args: dict  # keyword arguments of sample_row, minus the phase/event fields
-    controller: str
+    row: dict  # its sample_row, built at the frame; a window that claims it sets the phase/event fields
     visible_ids: frozenset
     annotation: dict
 
@@ -101,7 +100,7 @@ def run_episode(
         if pre:
             # The pre-takeover frames: the last student frames, labelled with the expert's counterfactual plans.
             for b in buffer:
-                result.samples.append(sample_row(**b.row_args, phase="pre", trigger=trigger, event_type=outcome, event_id=ev.event_id, frames_to_event=ev.frame - b.frame, actor_id=actor_id, actor_visible=actor_id in b.visible_ids))
+                result.samples.append(claimed_row(b.row, phase="pre", trigger=trigger, event_type=outcome, event_id=ev.event_id, frames_to_event=ev.frame - b.frame, actor_id=actor_id, actor_visible=actor_id in b.visible_ids))
                 result.annotations.append(b.annotation)
                 ev.pre_frames += 1
             ev.actor_visible = bool(buffer and actor_id in buffer[-1].visible_ids)
@@ -119,7 +118,6 @@ def run_episode(
         ttc = nuplan_ttc(world.ego_state, size, world.actors(), world.in_junction)
         actors = world.actors()
         visible_ids = frozenset(actors.ids[in_fov(world.ego_state[:3], actors.boxes)].tolist()) if len(actors) else frozenset()
-        row_args = dict(world=world, run_id=run_id, obs=obs, expert=expert_out, controller="student" if student_in_control else "expert", ttc=ttc, student=student_out, frame=world.frame)
         info = expert_out.info
         annotation = frame_hook(world, expert_out) if frame_hook is not None else {}
         # 3.–4. triggers before the step (student frames only)
@@ -134,14 +132,16 @@ def run_episode(
             student_in_control = takeover_left == 0
         else:
             solvability.update(False, np.inf, None)  # keep the 2-of-4 window aligned with time
+        # The frame's row is built now, as it reads the world's state (which the step changes); a
+        # window claiming it later sets its phase and event fields.
+        row = sample_row(world, run_id, obs, expert_out, phase="", controller="student" if student_in_control else "expert", ttc=ttc, student=student_out)
         # 5. step with whoever is in control
         if student_in_control:
-            buffer.append(BufferedFrame(world.frame, row_args, "student", visible_ids, annotation))
+            buffer.append(BufferedFrame(world.frame, row, visible_ids, annotation))
             controls = student_out.controls
             result.student_frames += 1
         else:
-            row_args["controller"] = "expert"
-            result.samples.append(sample_row(**row_args, phase="post", trigger=active.trigger, event_type=active.outcome, event_id=active.event_id, frames_to_event=active.frame - world.frame))
+            result.samples.append(claimed_row(row, phase="post", trigger=active.trigger, event_type=active.outcome, event_id=active.event_id, frames_to_event=active.frame - world.frame))
             result.annotations.append(annotation)
             active.post_frames += 1
             takeover_left -= 1

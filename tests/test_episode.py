@@ -1,0 +1,48 @@
+"""The DAgger episode loop (core/episode.py): what a takeover window keeps from each frame."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rogctl.core.driver import DriverOutput, make_driver
+from rogctl.core.episode import run_episode
+from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
+from rogctl.core.sim.world import WorldConfig
+from rogctl.profiles import load_profile
+
+TINY = Path(__file__).parent / "data" / "tiny.toml"
+
+
+class FullThrottle:
+    """A student that floors it straight ahead: it runs into whatever brakes in front of it."""
+
+    name = "full_throttle"
+
+    def reset(self, world) -> None:
+        pass
+
+    def act(self, world) -> DriverOutput:
+        return DriverOutput(np.array([1.0, 0.0, 0.0]), np.zeros((10, 2)), np.zeros((10, 2)), 30.0)
+
+
+@pytest.fixture(scope="module")
+def infraction_episode():
+    spec = next(s for s in benchmark_routes("train", load_profile(str(TINY))) if s.scenario == "hard_brake")
+    world = build_route_world(spec, WorldConfig(ego_noise=0.0))
+    # the hook runs at every frame before the step: what the world looked like at that frame
+    hook = lambda w, out: {"frame": w.frame, "ego_speed": float(w.ego_state[3])}  # noqa: E731
+    result = run_episode(world, FullThrottle(), make_driver("pdm_lite"), "infraction", "test", max_frames=300, frame_hook=hook)
+    return result
+
+
+def test_every_sample_records_the_ego_speed_of_its_own_frame(infraction_episode):
+    # Pre-takeover rows are built when the window opens, frames after they were buffered: they must
+    # still carry their own frame's speed, not the speed at the takeover.
+    result = infraction_episode
+    pre = [(s, a) for s, a in zip(result.samples, result.annotations) if s["phase"] == "pre"]
+    assert result.events and len(pre) >= 10, "the full-throttle student should cause a takeover with pre-takeover frames"
+    for sample, seen in zip(result.samples, result.annotations):
+        assert sample["frame"] == seen["frame"]
+        assert sample["ego_speed"] == seen["ego_speed"], (sample["phase"], sample["frame"])
+    assert len({s["ego_speed"] for s, _ in pre}) > 1  # the student accelerates through its window
