@@ -17,13 +17,18 @@ import pytest
 
 from rogctl.cli import main
 from rogctl.core.dataset import build_provenance, sha256_file, write_table
+from rogctl.core.driver import make_driver
+from rogctl.core.geometry import to_local
 from rogctl.core.metrics import INFRACTION_TYPES
 from rogctl.core.policy.featurizer import FeaturizerConfig, featurizer_metadata, obs_dim
 from rogctl.core.report.artifacts import DRIVERS, Artifacts, make_target
 from rogctl.core.report.claims import HOLDS, MISSING, NOT_SIGNIFICANT, REVERSED, UNDEFINED, measure_claims, verdict
-from rogctl.core.report.figures import dead_reckon
+from rogctl.core.report.figures import replay_ego_path
 from rogctl.core.report.render import latex_escape
 from rogctl.core.report.tables import MAIN_DRIVERS
+from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
+from rogctl.core.sim.world import WorldConfig
+from rogctl.profiles import load_profile
 
 SCENARIOS = [("highway_dense", "Merging"), ("cut_in", "Emergency Brake"), ("obstacle_in_lane", "Overtaking"), ("signalized_junction", "Traffic Sign")]
 OFFSETS = {"pdm_lite": 45.0, "rog": 40.0, "pretrained": 0.0, "pdm_dagger": 20.0, "abl_no_expansion": 10.0,
@@ -426,21 +431,30 @@ def test_make_targets_of_siblings_and_logs_are_their_main_files():
 # ------------------------------------------------------------------------------------------------------
 # the replanning-event geometry
 # ------------------------------------------------------------------------------------------------------
-def test_dead_reckoning_drives_straight_on_a_straight_plan():
-    frames = np.arange(10)
-    temp = np.tile(np.column_stack([np.arange(1, 11) * 2.5, np.zeros(10)]), (10, 1, 1))
-    poses = dead_reckon(frames, np.full(10, 10.0), temp)
-    np.testing.assert_allclose(poses[:, 0], np.arange(10) * 10.0 * 0.05)
-    np.testing.assert_allclose(poses[:, 1:], 0.0, atol=1e-12)
+def test_replayed_ego_path_is_the_driven_path():
+    # The PDM-Lite expert drives into a roundabout (steering, slowing down); the replay of its recorded
+    # (float32) steer and speed must retrace the world's own ego, in the first frame's ego frame.
+    spec = next(s for s in benchmark_routes("train", load_profile("quick")) if s.scenario == "roundabout")
+    world = build_route_world(spec, WorldConfig(ego_noise=0.0))
+    driver = make_driver("pdm_lite")
+    driver.reset(world)
+    states, steers = [], []
+    while not world.done and world.frame < 300:
+        out = driver.act(world)
+        states.append(world.ego_state.copy())
+        steers.append(out.controls[2])
+        world.step(out.controls)
+    states = np.array(states)
+    assert np.ptp(np.unwrap(states[:, 2])) > 0.02 and np.ptp(states[:, 3]) > 1.0  # it steers and changes speed
+    poses = replay_ego_path(np.arange(len(states)), states[:, 3].astype(np.float32), np.float32(steers))
+    driven = to_local(states[:, :2], states[0, :3])
+    np.testing.assert_allclose(poses[:, :2], driven, atol=1e-4)
+    np.testing.assert_allclose(poses[:, 2], np.unwrap(states[:, 2]) - states[0, 2], atol=1e-6)
 
 
-def test_dead_reckoning_turns_left_on_a_left_curving_plan():
-    frames = np.arange(21)
-    radius = 20.0  # m; plan points on a left circle of this radius, 2.5 m apart
-    s = np.arange(1, 11) * 2.5
-    plan = np.column_stack([radius * np.sin(s / radius), radius * (1 - np.cos(s / radius))])
-    poses = dead_reckon(frames, np.full(21, 10.0), np.tile(plan, (21, 1, 1)))
-    yaw_rate = 10.0 / radius  # rad/s at 10 m/s
-    # the plan's first point is 2.5 m ahead, i.e. 0.25 s at 10 m/s: the heading follows the circle
-    assert poses[-1, 2] == pytest.approx(yaw_rate * 20 * 0.05, rel=1e-6)
-    assert poses[-1, 1] > 0 and np.hypot(poses[-1, 0], poses[-1, 1] - radius) == pytest.approx(radius, rel=1e-3)
+def test_replay_holds_the_steer_across_missing_frames():
+    # frames 0, 1, 4: the gap of 3 frames is driven with frame 1's steer (0 here) and the speed interpolated
+    poses = replay_ego_path(np.array([0, 1, 4]), np.array([10.0, 10.0, 13.0]), np.array([0.3, 0.0, 0.0]))
+    full = replay_ego_path(np.arange(5), np.array([10.0, 10.0, 11.0, 12.0, 13.0]), np.array([0.3, 0.0, 0.0, 0.0, 0.0]))
+    np.testing.assert_allclose(poses, full[[0, 1, 4]], atol=1e-12)
+    assert poses[1, 2] > 0 and poses[2, 2] == poses[1, 2]  # turned left in frame 0, straight after

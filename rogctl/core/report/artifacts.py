@@ -95,7 +95,7 @@ class MissingArtifact(ReportInputError):
 #: Columns read per samples file: the report never needs the observation or label lists, except
 #: for the replanning-event figure (which adds them, see ``Artifacts.samples``).
 SAMPLE_SUMMARY_COLUMNS = ["run_id", "route_id", "event_id", "phase", "trigger", "event_type", "ttc", "source"]
-SAMPLE_EVENT_COLUMNS = ["frame", "frames_to_event", "controller", "geo", "temp", "rttc", "ego_speed", "obs"]
+SAMPLE_EVENT_COLUMNS = ["frame", "frames_to_event", "controller", "geo", "rttc", "ego_speed", "expert_steer", "student_steer", "obs"]
 FRAME_COLUMNS = ["route_id", "ttc"]
 
 

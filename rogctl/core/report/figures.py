@@ -41,7 +41,6 @@ from rogctl.core.report.stats import column_ci  # noqa: E402
 
 DPI = 150
 FRAME_DT_S = 0.05  # 20 Hz (DESIGN §3)
-TEMP_DT_S = 0.25  # temporal plan points every 0.25 s (driver.DriverOutput.temp)
 EGO_SIZE_M = (4.9, 2.1)  # length, width (DESIGN §3)
 TTC_MAX_S = 2.0  # Fig. 1 range
 #: Solvability-aware trigger thresholds of the paper's Tab. 6 [s].
@@ -237,25 +236,30 @@ def event_samples(art: Artifacts, ref: TakeoverRef) -> pl.DataFrame:
     return rows
 
 
-def dead_reckon(frames: np.ndarray, speed: np.ndarray, temp: np.ndarray) -> np.ndarray:
-    """Ego poses (N, 3) [m, m, rad] of an event's frames in the ego frame of its first frame.
+def replay_ego_path(frames: np.ndarray, speed: np.ndarray, steer: np.ndarray) -> np.ndarray:
+    """Ego poses (N, 3) [m, m, rad] of an event's frames in the ego frame of its first frame, replayed
+    through the ego's own bicycle model (:func:`~rogctl.core.kinematics.ego_pose_step`) on what was
+    applied: each frame's steer of whoever was in control and the distance its recorded speeds give
+    (``ego_speed_step``'s trapezoid, ½·(v_k + v_k+1)·dt).
 
-    samples store no world pose, so the motion between two recorded frames is estimated from the
-    recorded speed and the curvature of the frame's temporal plan (what the controller tracks): a
-    constant-curvature arc whose heading change over 0.25 s is twice the angle of the plan's first
-    point (the chord of an arc tangent to the heading). frames: (N,) sorted; speed: (N,) m/s;
-    temp: (N, 10, 2) ego-frame plan points at 0.25 … 2.5 s.
+    samples store no world pose, and need none: on consecutive frames of a noise-free world
+    (``ego_noise = 0``, as the profiles run) this is the driven path, up to the float32 of the recorded
+    columns — except in a frame where the ego comes to a stop, which it does within the frame, so that
+    the trapezoid overstates the frame's distance by less than v·dt/2 (under 1 cm: a stop within one
+    frame starts below 0.25 m/s). Across a gap in the frames the last steer is held and the speed
+    interpolated. frames: (N,) sorted; speed: (N,) m/s; steer: (N,) ∈ [-1, 1] of the driver in control.
     """
+    from rogctl.core.kinematics import ego_pose_step
+
     n = frames.shape[0]
     poses = np.zeros((n, 3))
+    xy, yaw = 0j, 0.0
     for k in range(n - 1):  # a short, sequential recurrence (≤ a few hundred frames): a loop is clearest
-        dt = FRAME_DT_S * float(frames[k + 1] - frames[k])
-        x0, y0 = temp[k, 0]
-        dpsi = 2.0 * math.atan2(y0, x0) * dt / TEMP_DT_S if math.hypot(x0, y0) > 0.05 else 0.0
-        step = float(speed[k]) * dt
-        c, s = math.cos(poses[k, 2]), math.sin(poses[k, 2])
-        lx, ly = step * math.cos(dpsi / 2.0), step * math.sin(dpsi / 2.0)
-        poses[k + 1] = poses[k, 0] + c * lx - s * ly, poses[k, 1] + s * lx + c * ly, poses[k, 2] + dpsi
+        gap = int(frames[k + 1] - frames[k])
+        v = np.linspace(float(speed[k]), float(speed[k + 1]), gap + 1)
+        for j in range(gap):
+            xy, yaw = ego_pose_step(xy, yaw, 0.5 * (v[j] + v[j + 1]) * FRAME_DT_S, float(np.clip(steer[k], -1.0, 1.0)))
+        poses[k + 1] = xy.real, xy.imag, yaw
     return poses
 
 
@@ -300,9 +304,10 @@ def draw_event(art: Artifacts, ident: str, out_dir: Path) -> Path:
     frames = rows["frame"].to_numpy()
     to_event = rows["frames_to_event"].to_numpy()
     geo = np.stack(rows["geo"].to_numpy()).reshape(-1, 10, 2).astype(np.float64)
-    temp = np.stack(rows["temp"].to_numpy()).reshape(-1, 10, 2).astype(np.float64)
     rttc = rows["rttc"].to_numpy().astype(np.float64)
-    poses = dead_reckon(frames, rows["ego_speed"].to_numpy(), temp)
+    # the steer that moved the ego at each frame: the student's on its frames, the expert's on the rest
+    steer = np.where(rows["controller"].to_numpy() == "student", rows["student_steer"].to_numpy(), rows["expert_steer"].to_numpy())
+    poses = replay_ego_path(frames, rows["ego_speed"].to_numpy(), steer)
     k_ref = int(np.argmin(np.abs(to_event)))  # the takeover frame (frames_to_event = 0)
     ref_pose = poses[k_ref]
 
@@ -324,7 +329,7 @@ def draw_event(art: Artifacts, ident: str, out_dir: Path) -> Path:
         ax.plot(pts[:, 0], pts[:, 1], "-", color=cmap(norm(to_event[k])), linewidth=0.9, alpha=0.8)
         ax.plot(pts[1:, 0], pts[1:, 1], ".", color=cmap(norm(to_event[k])), markersize=3)
     ego_xy = _in_frame(poses[:, :2], np.zeros(3), ref_pose)
-    ax.plot(ego_xy[:, 0], ego_xy[:, 1], "k-", linewidth=1.5, label="ego path (dead-reckoned)")
+    ax.plot(ego_xy[:, 0], ego_xy[:, 1], "k-", linewidth=1.5, label="ego path (replayed from the recorded steer and speed)")
     ax.add_patch(Polygon(_box_polygon(0.0, 0.0, *EGO_SIZE_M, 0.0), closed=True, facecolor="#1f77b4", alpha=0.6, label="ego at takeover"))
     # Lateral shifts of a metre or two vanish at equal aspect over a 20 m plan: stretch y (labelled).
     ys = np.concatenate([ax_line.get_ydata() for ax_line in ax.get_lines()] + [[-EGO_SIZE_M[1], EGO_SIZE_M[1]]])
