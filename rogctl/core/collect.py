@@ -76,8 +76,8 @@ def sample_row(
 
 def claimed_row(row: dict, *, phase: str, trigger: str, event_type: str, event_id: int, frames_to_event: int, **overrides) -> dict:
     """A :func:`sample_row` of an earlier frame, claimed by a takeover window: its phase and event fields
-    set, and ``overrides`` of row fields (``controller``; ``actor_id``/``actor_visible``: an infraction's
-    actor for pre-takeover frames)."""
+    set, and ``overrides`` of other row fields (an infraction's ``actor_id``/``actor_visible`` for
+    pre-takeover frames)."""
     unknown = set(overrides) - set(row)
     assert not unknown, f"not sample fields: {sorted(unknown)}"
     return {**row, "phase": phase, "trigger": trigger, "event_type": event_type, "event_id": event_id, "frames_to_event": frames_to_event, **overrides}
