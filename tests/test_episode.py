@@ -32,8 +32,7 @@ def infraction_episode():
     world = build_route_world(spec, WorldConfig(ego_noise=0.0))
     # the hook runs at every frame before the step: what the world looked like at that frame
     hook = lambda w, out: {"frame": w.frame, "ego_speed": float(w.ego_state[3])}  # noqa: E731
-    result = run_episode(world, FullThrottle(), make_driver("pdm_lite"), "infraction", "test", max_frames=300, frame_hook=hook)
-    return result
+    return run_episode(world, FullThrottle(), make_driver("pdm_lite"), "infraction", "test", max_frames=300, frame_hook=hook)
 
 
 def test_every_sample_records_the_ego_speed_of_its_own_frame(infraction_episode):

@@ -11,8 +11,8 @@ closest point / point at an arc length of a polyline (:class:`PathTable`) behind
 
 from __future__ import annotations
 
-from enum import IntEnum
 from copy import copy
+from enum import IntEnum
 from functools import cached_property, lru_cache
 
 import numpy as np

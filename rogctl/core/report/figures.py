@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 import polars as pl  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
+from rogctl.core.kinematics import DT_S, clamp, ego_pose_step  # noqa: E402
 from rogctl.core.report.artifacts import (  # noqa: E402
     DRIVERS,
     GROUPS,
@@ -40,7 +41,6 @@ from rogctl.core.report.artifacts import (  # noqa: E402
 from rogctl.core.report.stats import column_ci  # noqa: E402
 
 DPI = 150
-FRAME_DT_S = 0.05  # 20 Hz (DESIGN §3)
 EGO_SIZE_M = (4.9, 2.1)  # length, width (DESIGN §3)
 TTC_MAX_S = 2.0  # Fig. 1 range
 #: Solvability-aware trigger thresholds of the paper's Tab. 6 [s].
@@ -249,16 +249,15 @@ def replay_ego_path(frames: np.ndarray, speed: np.ndarray, steer: np.ndarray) ->
     frame starts below 0.25 m/s). Across a gap in the frames the last steer is held and the speed
     interpolated. frames: (N,) sorted; speed: (N,) m/s; steer: (N,) ∈ [-1, 1] of the driver in control.
     """
-    from rogctl.core.kinematics import ego_pose_step
-
     n = frames.shape[0]
     poses = np.zeros((n, 3))
     xy, yaw = 0j, 0.0
     for k in range(n - 1):  # a short, sequential recurrence (≤ a few hundred frames): a loop is clearest
         gap = int(frames[k + 1] - frames[k])
         v = np.linspace(float(speed[k]), float(speed[k + 1]), gap + 1)
+        applied = clamp(float(steer[k]), -1.0, 1.0)  # as ego_step clips it
         for j in range(gap):
-            xy, yaw = ego_pose_step(xy, yaw, 0.5 * (v[j] + v[j + 1]) * FRAME_DT_S, float(np.clip(steer[k], -1.0, 1.0)))
+            xy, yaw = ego_pose_step(xy, yaw, 0.5 * (v[j] + v[j + 1]) * DT_S, applied)
         poses[k + 1] = xy.real, xy.imag, yaw
     return poses
 
