@@ -16,7 +16,7 @@ import pytest
 
 from rogctl.cli import main
 from rogctl.core import evaluate as evaluate_module
-from rogctl.core.dataset import ShardStore, build_provenance, read_table, write_table
+from rogctl.core.dataset import ArtifactError, ShardStore, build_provenance, read_table, write_table
 from test_parallel import data_bytes
 
 TINY = str(Path(__file__).parent / "data" / "tiny.toml")
@@ -125,6 +125,67 @@ def test_raising_route_is_named_the_others_kept_and_a_rerun_retries_only_it(unin
     assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 0
     assert routes_run == [ROUTE_IDS[0]]
     assert_same_artifact(out, uninterrupted)
+
+
+@pytest.mark.e2e
+def test_a_rerun_with_other_options_refuses_the_first_runs_shards(uninterrupted, routes_run, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "eval.parquet"
+    counting = evaluate_module.evaluate_route
+
+    def broken(spec, *args, **kwargs):
+        if spec.route_id == ROUTE_IDS[0]:
+            raise RuntimeError("simulator exploded")
+        return counting(spec, *args, **kwargs)
+
+    monkeypatch.setattr(evaluate_module, "evaluate_route", broken)
+    assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 1  # pdm_lite: route 1 done, route 0 failed
+    monkeypatch.setattr(evaluate_module, "evaluate_route", counting)
+    capsys.readouterr()
+    routes_run.clear()
+
+    # another driver, or another frame cap, into the same --out: pdm_lite's finished route must not
+    # become part of their artifact
+    other_driver = [*EVALUATE[:2], "rog", *EVALUATE[3:]]
+    for args, differs in ((other_driver, "driver"), ([*EVALUATE, "--max-frames", 40], "max_frames")):
+        assert run_cli([*args, "--workers", 1, "--out", out]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+        assert f"{out}.parts" in err and f"its {differs} differ" in err and "--force" in err
+    assert routes_run == [] and not out.exists() and ShardStore(out).done_routes() == {ROUTE_IDS[1]}
+
+    # the first run's own options resume it
+    assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 0
+    assert routes_run == [ROUTE_IDS[0]]
+    assert_same_artifact(out, uninterrupted)
+
+
+def test_shards_are_tied_to_the_input_files_they_were_made_from(tmp_path):
+    from rogctl.core.evaluate import _RouteTask
+    from rogctl.core.sim.benchmarks import benchmark_routes
+    from rogctl.core.sim.world import WorldConfig
+    from rogctl.core.stage import run_record
+    from rogctl.profiles import load_profile
+
+    model = tmp_path / "student.pt"
+    model.write_bytes(b"weights, first training")
+    specs = benchmark_routes("id", load_profile(TINY))
+    task = _RouteTask(str(model), 100, WorldConfig(), {})
+    store = ShardStore(tmp_path / "eval.parquet")
+    store.claim(run_record(task, specs, [model]))
+    rows = [{"route_id": "r", "driver": "d", "frame": 0, "type": "collision_vehicle", "actor_id": None, "value": 0.0}]
+    store.write_route(ROUTE_IDS[0], {"events": (rows, "eval_events")})
+    store.claim(run_record(task, specs, [model]))  # the same run resumes
+
+    model.write_bytes(b"weights, retrained")  # same path, other checkpoint
+    with pytest.raises(ArtifactError, match="its inputs differ"):
+        store.claim(run_record(task, specs, [model]))
+    model.write_bytes(b"weights, first training")
+    with pytest.raises(ArtifactError, match="its routes differ"):
+        store.claim(run_record(task, specs[:1], [model]))
+    (store.parts_dir / ShardStore.RUN_FILE).unlink()  # shards of a version that recorded nothing
+    with pytest.raises(ArtifactError, match="recorded no options"):
+        store.claim(run_record(task, specs, [model]))
+    assert store.done_routes() == {ROUTE_IDS[0]}  # refusing never deletes a shard
 
 
 @pytest.mark.e2e

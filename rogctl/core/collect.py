@@ -195,7 +195,7 @@ def run_collect_dagger(cfg: "DaggerConfig", on_route: Callable[[str, int], None]
     task = DaggerTask(str(cfg.model), cfg.mode, cfg.expert, dict(cfg.expert_options), cfg.max_frames, cfg.world, cfg.triggers, run_id)
     failures, _ = run_route_stage(
         specs, task, store, {"samples": "samples", "takeovers": "takeovers"}, cfg,
-        on_route=(lambda route_id, tables: on_route(route_id, len(tables["samples"]))) if on_route else None, world_config=cfg.world,
+        on_route=(lambda route_id, tables: on_route(route_id, len(tables["samples"]))) if on_route else None, world_config=cfg.world, inputs=[cfg.model],
     )
     if failures:
         return CollectResult(cfg.out, 0, failures, {})

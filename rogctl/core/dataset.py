@@ -436,7 +436,13 @@ class ShardStore:
     A route's shards are ``<route>.<table>.parquet``; its completion marker ``<route>.done`` is
     written (atomically) only after all of its shards, so a route interrupted mid-write is never
     taken as done and is simply redone on resume. Route ids are percent-encoded in file names.
+
+    ``run.json`` records what the shards were made with (:meth:`claim`): a rerun with other options
+    or another model into the same ``FILE`` would otherwise take the finished routes of the first run
+    into its artifact.
     """
+
+    RUN_FILE = "run.json"
 
     def __init__(self, path: os.PathLike | str) -> None:
         self.path = Path(path)
@@ -464,6 +470,34 @@ class ShardStore:
         if not self.parts_dir.is_dir():
             return set()
         return {unquote(p.name[: -len(".done")]) for p in self.parts_dir.glob("*.done") if p.is_file()}
+
+    def claim(self, run: Mapping[str, Any]) -> None:
+        """Tie the shards to the run that writes them: ``run``, a JSON description of everything a shard
+        depends on (compared after a JSON round trip). Without finished routes the directory is this
+        run's; with them it must have been claimed by an equal ``run`` — ArtifactError otherwise, naming
+        what differs, so the caller resumes only its own run (``--force`` discards the shards)."""
+        run = json.loads(_provenance_json(run))
+        path = self.parts_dir / self.RUN_FILE
+        done = self.done_routes()
+        if done:
+            try:
+                recorded = json.loads(path.read_text())
+            except (OSError, ValueError):
+                recorded = None
+            if not isinstance(recorded, dict):
+                raise ArtifactError(self.parts_dir, f"holds {len(done)} finished route(s) of a run that recorded no options; pass --force to discard them")
+            if recorded == run:
+                return
+            differ = sorted(k for k in recorded.keys() | run.keys() if recorded.get(k) != run.get(k))
+            raise ArtifactError(
+                self.parts_dir,
+                f"holds {len(done)} finished route(s) of another run (its {', '.join(differ)} differ from this one's); "
+                "rerun with that run's options to resume it, or pass --force to discard them",
+            )
+        self.parts_dir.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(_provenance_json(run))
+        os.replace(tmp, path)
 
     def write_route(
         self,

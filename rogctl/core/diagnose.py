@@ -114,7 +114,7 @@ def run_diagnose(cfg: DiagnoseConfig, on_route: Callable[[str, int], None] | Non
     task = DiagnoseTask(str(cfg.model), tuple(cfg.windows), cfg.post_window, cfg.max_frames, cfg.world)
     failures, _ = run_route_stage(
         specs, task, store, {"diagnose": "diagnose"}, cfg,
-        on_route=(lambda route_id, tables: on_route(route_id, len(tables["diagnose"]))) if on_route else None, world_config=cfg.world,
+        on_route=(lambda route_id, tables: on_route(route_id, len(tables["diagnose"]))) if on_route else None, world_config=cfg.world, inputs=[cfg.model],
     )
     if failures:
         return DiagnoseResult(cfg.out, None, failures)

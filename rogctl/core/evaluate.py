@@ -129,14 +129,15 @@ def run_evaluate(cfg: EvalConfig, on_route: Callable[[str, dict], None] | None =
     specs = benchmark_routes(cfg.benchmark, cfg.profile)
     store = ShardStore(cfg.out)
     task = _RouteTask(cfg.driver, cfg.max_frames, cfg.world, dict(cfg.expert_options))
+    inputs = [Path(cfg.driver)] if cfg.driver.endswith(".pt") else []
     failures, skipped = run_route_stage(
         specs, task, store, TABLES, cfg,
-        on_route=(lambda route_id, tables: on_route(route_id, tables["routes"][0])) if on_route else None, world_config=cfg.world,
+        on_route=(lambda route_id, tables: on_route(route_id, tables["routes"][0])) if on_route else None, world_config=cfg.world, inputs=inputs,
     )
     if failures:
         return EvalResult(cfg.out, [], failures, skipped)
     provenance = build_provenance(
-        list(cfg.command), inputs=[Path(cfg.driver)] if cfg.driver.endswith(".pt") else [], seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"benchmark": cfg.benchmark, "driver": cfg.driver, "expert_options": cfg.expert_options}
+        list(cfg.command), inputs=inputs, seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"benchmark": cfg.benchmark, "driver": cfg.driver, "expert_options": cfg.expert_options}
     )
     # the main file last: once it exists the artifact is whole
     outputs = [(name, schema, sibling_path(cfg.out, name)) for name, schema in sorted(TABLES.items(), key=lambda t: t[0] == "routes")]

@@ -3,7 +3,8 @@ both collection modes and diagnose share.
 
 A stage is a list of routes and a picklable task that turns one route into tables (name → rows).
 :func:`run_route_stage` runs the routes not yet done — the longest first, so that two workers do not
-wait on one long route at the end — and writes each finished route's shards as it arrives;
+wait on one long route at the end — and writes each finished route's shards as it arrives (a rerun
+reuses them only if it is the same run: :func:`run_record`, ``ShardStore.claim``);
 :func:`assemble_stage` then concatenates every table in route order into its final file, recording
 each route's wall seconds in the provenance (``route_wall_s``, which ``rogctl report`` turns into the
 paper profile's cost), and removes the shards. The order the routes ran in never shows in an artifact.
@@ -11,14 +12,16 @@ paper profile's cost), and removes the shards. The order the routes ran in never
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rogctl.core.dataset import ShardStore
+from rogctl.core.dataset import ShardStore, sha256_file
 from rogctl.core.parallel import TaskFailure, run_tasks
 from rogctl.core.sim.benchmarks import RouteSpec, route_budget_s
 
@@ -56,14 +59,18 @@ def run_route_stage(
     backend: StageBackend,
     on_route: Callable[[str, dict[str, list[dict]]], None] | None = None,
     world_config=None,
+    inputs: Sequence[os.PathLike | str] = (),
 ) -> tuple[list[TaskFailure], int]:
     """Run ``task`` on every route of ``specs`` that ``store`` has no finished shards of.
 
     ``schemas`` maps each table the task returns to its schema name. Each finished route is written
     at once (its shards, then its marker, with its wall seconds); ``on_route(route_id, tables)`` is
     called after. With more than one worker the routes are handed out longest time budget first.
-    Returns ``(failures, routes already done before this run)``.
+    Finished shards are reused only if they were made by the same task on the same routes and
+    ``inputs`` (files the task reads, e.g. the student's checkpoint; :func:`run_record`) — an
+    ArtifactError otherwise. Returns ``(failures, routes already done before this run)``.
     """
+    store.claim(run_record(task, specs, inputs))
     done = store.done_routes()
     todo = [s for s in specs if s.route_id not in done]
 
@@ -80,6 +87,18 @@ def run_route_stage(
         workers=backend.workers, backend=backend.backend, address=backend.address, cost=cost,
     )
     return failures, len(specs) - len(todo)
+
+
+def run_record(task, specs: Sequence[RouteSpec], inputs: Sequence[os.PathLike | str] = ()) -> dict[str, Any]:
+    """Everything a stage's shards depend on: the task's class and fields (a frozen dataclass: driver,
+    expert options, world and trigger settings, …), the routes and the sha256 of each input file. How
+    the routes are run (workers, backend) is left out: it never changes a shard."""
+    return {
+        "stage": type(task).__name__,
+        **dataclasses.asdict(task),
+        "routes": [spec.to_dict() for spec in specs],
+        "inputs": {str(path): sha256_file(path) for path in inputs},
+    }
 
 
 def assemble_stage(
