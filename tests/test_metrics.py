@@ -115,16 +115,37 @@ def test_success_needs_full_rc_and_no_infraction_but_min_speed(rc, counts, expec
 
 
 # --- speed ratios ---------------------------------------------------------------------------------------
-def test_min_speed_checkpoints_are_chunk_mean_ratios():
-    ego = np.concatenate([np.full(10, 5.0), np.full(10, 10.0), np.full(10, 2.0), np.full(10, 8.0)])
-    bg = np.concatenate([np.full(10, 10.0), np.full(10, 10.0), np.full(10, 0.0), np.full(10, 4.0)])
-    np.testing.assert_allclose(min_speed_checkpoints(ego, bg, n=4), [50.0, 100.0, 100.0, 200.0])
+def test_min_speed_checkpoints_close_a_quarter_of_the_route_apart():
+    # 1 m per frame along a 400 m route: LB2 closes a checkpoint at the first frame more than 100 m past
+    # where the last one closed (frames 101, 202, 303) and the open one at the end (progress > 95 %)
+    progress = np.arange(400.0)
+    ego, bg = np.full(400, 10.0), np.full(400, 10.0)
+    ego[:101] = 5.0  # half the traffic's speed
+    bg[202:303] = np.nan  # no traffic near: the checkpoint cannot be judged
+    ego[303:], bg[303:] = 8.0, 4.0
+    pct, close = min_speed_checkpoints(ego, bg, progress, 400.0, n=4)
+    np.testing.assert_array_equal(close, [101, 202, 303, 400])
+    np.testing.assert_allclose(pct, [50.0, 100.0, 100.0, 200.0])
 
 
-def test_min_speed_checkpoints_short_route_gives_no_penalty_for_empty_chunks():
-    pct = min_speed_checkpoints(np.array([1.0, 1.0]), np.array([2.0, 2.0]), n=4)
-    assert pct.shape == (4,)
-    assert np.all((pct == 50.0) | (pct == 100.0))
+def test_min_speed_scores_only_the_checkpoints_a_route_reached():
+    # blocked at 150 m of 400: one checkpoint passed, the open one is not scored (LB2 terminate())
+    progress = np.minimum(np.arange(300.0), 150.0)
+    ego, bg = np.where(progress < 150.0, 6.0, 0.0), np.full(300, 8.0)
+    pct, close = min_speed_checkpoints(ego, bg, progress, 400.0, n=4)
+    np.testing.assert_array_equal(close, [101])
+    np.testing.assert_allclose(pct, [75.0])
+    assert route_penalty({}, 0.0, 150.0, pct) == pytest.approx(0.7 + 0.3 * 0.75)
+
+
+def test_min_speed_frames_without_traffic_count_for_neither_mean():
+    progress = np.arange(200.0)
+    ego = np.where(np.arange(200) % 2 == 0, 4.0, 0.0)  # stands in every frame without traffic
+    bg = np.where(np.arange(200) % 2 == 0, 8.0, np.nan)
+    pct, _ = min_speed_checkpoints(ego, bg, progress, 200.0, n=1)
+    np.testing.assert_allclose(pct, [50.0])
+    with pytest.raises(ValueError, match="progress_m"):
+        min_speed_checkpoints(ego, bg, progress[:-1], 200.0)
 
 
 def test_efficiency_is_mean_ratio_over_checkpoints():

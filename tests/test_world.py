@@ -68,9 +68,55 @@ def test_deduplication_same_actor_within_5s_or_5m():
     dedup = CollisionDeduplicator(InfractionRules())
     assert dedup.register(3, 0.0, np.array([0.0, 0.0]))
     assert not dedup.register(3, 4.0, np.array([20.0, 0.0]))  # within 5 s
-    assert not dedup.register(3, 10.0, np.array([22.0, 0.0]))  # within 5 m
-    assert dedup.register(3, 20.0, np.array([60.0, 0.0]))
-    assert dedup.register(4, 20.0, np.array([60.0, 0.0]))  # another actor
+    assert not dedup.register(3, 10.0, np.array([4.0, 0.0]))  # within 5 m
+    assert dedup.register(3, 10.0, np.array([22.0, 0.0]))  # 10 s and 22 m past the collision at t = 0
+    assert dedup.register(4, 10.0, np.array([22.0, 0.0]))  # another actor
+    assert not dedup.register(3, 14.0, np.array([60.0, 0.0]))  # within 5 s of the one at t = 10
+
+
+def test_deduplication_measures_from_the_last_counted_collision():
+    # The leaderboard's CollisionTest forgets an actor 5 s after its collision was counted: contact
+    # every 4 s (or every frame), each one within 5 s of the last, still counts again every ~8 s (~5 s).
+    dedup = CollisionDeduplicator(InfractionRules())
+    bumps = [dedup.register(7, t, np.array([2.5 * t, 0.0])) for t in np.arange(0.0, 24.0, 4.0)]
+    assert bumps == [True, False, True, False, True, False]
+    dedup = CollisionDeduplicator(InfractionRules())
+    scrape = [k for k in range(400) if dedup.register(7, k * 0.05, np.array([3.0 * k * 0.05, 0.0]))]
+    assert scrape == [0, 101, 202, 303]  # 20 s of contact at 3 m/s: counted at 0, 5.05, 10.1, 15.15 s
+
+
+def _drive_along(world, path: np.ndarray, speed: float, frames: int) -> list:
+    """Drive the ego along ``path (P, 2)`` at ``speed`` through the shared controller; the world's events."""
+    from rogctl.core.control import DrivingController
+
+    controller = DrivingController()
+    state, events = controller.initial_state(1), []
+    for _ in range(frames):
+        controls, state = controller.controls(world.ego_state[None], path[None], np.array([speed]), state)
+        events += world.step(controls[0])
+        if world.done:
+            break
+    return events
+
+
+def test_route_deviation_is_the_distance_to_the_route_even_where_progress_stands():
+    # 10 m beside the route, inside its road's lanes: no deviation however far the ego drives there,
+    # though progress (which counts route points passed within 8 m) stands still
+    b = _straight_scene(lanes=4, length=1000.0)
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 900.0)], 10.0, SceneMeta("test", "base", 0, "-"))
+    beside = world.route.points + np.array([0.0, 10.0])
+    events = _drive_along(world, beside, 12.0, 400)  # 20 s, ~200 m
+    assert not world.done and "route_deviation" not in [e.type for e in events]
+    assert abs(abs(world._lateral) - abs(world.ego_state[1] - world.route.points[0, 1])) < 0.05
+    # ... and 30 m away it ends the route, measured as that distance
+    b = _straight_scene(lanes=4, length=1000.0)
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 900.0)], 10.0, SceneMeta("test", "base", 0, "-"))
+    x = world.route.points[:, 0]
+    away = np.stack([x, world.route.points[:, 1] + np.clip((x - 80.0) * 0.25, 0.0, 45.0)], axis=-1)
+    events = _drive_along(world, away, 12.0, 600)
+    deviation = [e for e in events if e.type == "route_deviation"]
+    assert world.end_reason == "route_deviation" and len(deviation) == 1
+    assert 30.0 < deviation[0].value < 31.0 and abs(world.ego_state[1] - world.route.points[0, 1]) > 30.0
 
 
 def test_running_a_red_light():

@@ -198,20 +198,44 @@ def _speed_pair(ego_speed, background_speed) -> tuple[np.ndarray, np.ndarray]:
     return ego, bg
 
 
-def min_speed_checkpoints(ego_speed, background_speed, n: int = 4) -> np.ndarray:
-    """LB2 min-speed checkpoints: ego mean speed as a percentage of the background mean speed.
+def min_speed_checkpoints(
+    ego_speed, background_speed, progress_m, route_length_m: float, n: int = 4, final_fraction: float = 0.95
+) -> tuple[np.ndarray, np.ndarray]:
+    """LB2 min-speed checkpoints (``MinimumSpeedRouteTest``): ego mean speed as a percentage of the
+    background mean speed, over the frames between checkpoints ``route_length_m / n`` apart along the route.
 
-    ego_speed: (T,) m/s; background_speed: (T,) m/s, per frame the mean speed of the surrounding
-    traffic. Frames are split into ``n`` equal chunks. Returns (n,) percentages; a chunk whose
-    background is stopped (or that is empty) scores 100, i.e. no penalty.
+    ego_speed, background_speed, progress_m: ``(T,)`` per frame — m/s; m/s, NaN where no background
+    traffic was near (such frames count for neither mean); route progress [m], non-decreasing.
+    A checkpoint closes at the first frame whose progress is more than ``route_length_m / n`` past where
+    the last one closed, over the frames before it; at the end of the route the open one closes too if
+    progress exceeds ``final_fraction`` of the route (LB2: routes end at about 99 %). A route that ends
+    early is scored only on the checkpoints it reached. A checkpoint without background traffic
+    scores 100, i.e. no penalty; percentages are rounded to 0.01 as in LB2.
+
+    Returns ``(pct (K,), close (K,))``: the K ≤ n + 1 checkpoints reached, each its percentage and the
+    index of the frame that closed it (T for the final one).
     """
     ego, bg = _speed_pair(ego_speed, background_speed)
-    ego_mean = _chunk_means(ego, n)
-    bg_mean = _chunk_means(bg, n)
-    moving = np.nan_to_num(bg_mean, nan=0.0) > _STOPPED_MPS
-    pct = np.full(n, 100.0)
-    pct[moving] = ego_mean[moving] / bg_mean[moving] * 100.0
-    return pct
+    progress = np.asarray(progress_m, dtype=np.float64)
+    if progress.shape != ego.shape:
+        raise ValueError(f"progress_m must be (T,) like the speeds; got {progress.shape} and {ego.shape}")
+    t = ego.shape[0]
+    counted = np.isfinite(bg)
+    sums = [np.concatenate([[0.0], np.cumsum(np.where(counted, x, 0.0))]) for x in (ego, bg, counted)]
+    step = float(route_length_m) / n
+    close, at = [], 0.0
+    while (k := int(np.searchsorted(progress, at + step, side="right"))) < t:  # ≤ n checkpoints, not frames
+        close.append(k)
+        at = float(progress[k])
+    if t and progress[-1] > final_fraction * float(route_length_m):
+        close.append(t)
+    close = np.asarray(close, dtype=np.int64)
+    start = np.concatenate([[0], close[:-1]]).astype(np.int64)
+    ego_sum, bg_sum, frames = ((c[close] - c[start]) for c in sums)
+    pct = np.full(len(close), 100.0)
+    scored = (frames > 0) & (bg_sum > _STOPPED_MPS * np.maximum(frames, 1))
+    pct[scored] = np.round(ego_sum[scored] / bg_sum[scored] * 100.0, 2)
+    return pct, close
 
 
 def efficiency(ego_speed, background_speed, n: int = 20) -> float:

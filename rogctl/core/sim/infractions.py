@@ -1,7 +1,8 @@
 """Infraction detection with the CARLA leaderboard's rules (DESIGN §3, §9).
 
-Collisions are events, not episode ends; the same actor within 5 s or 5 m of its previous collision
-counts once, and contacts below 0.1 m/s ego speed are ignored. Route deviation, agent blocked and
+Collisions are events, not episode ends; a contact with the same actor within 5 s or 5 m of its
+previous collision (the last one counted, as the leaderboard's ``CollisionTest`` measures) counts
+once, and contacts below 0.1 m/s ego speed are ignored. Route deviation, agent blocked and
 route timeout end the route.
 """
 
@@ -41,20 +42,24 @@ class InfractionEvent:
 
 
 class CollisionDeduplicator:
-    """The leaderboard's collision de-duplication, per actor."""
+    """The leaderboard's collision de-duplication, per actor: a contact is measured against the actor's
+    last *counted* collision, so contact that goes on (a scrape, or repeated bumps) counts again once it
+    is 5 s and 5 m past it, as in the leaderboard's ``CollisionTest``."""
 
     def __init__(self, rules: InfractionRules):
         self.rules = rules
-        self._last: dict[int, tuple[float, np.ndarray]] = {}
+        self._last: dict[int, tuple[float, np.ndarray]] = {}  # actor id → time [s], ego position of its last collision
 
     def register(self, actor_id: int, time_s: float, position: np.ndarray) -> bool:
-        """True when this contact is a new collision event."""
+        """True when this contact is a new collision event (then it is the one later contacts are measured from)."""
+        position = np.asarray(position, dtype=np.float64)
         last = self._last.get(actor_id)
-        self._last[actor_id] = (time_s, np.array(position, dtype=np.float64))
-        if last is None:
-            return True
-        t, p = last
-        return time_s - t > self.rules.collision_dedup_s and np.linalg.norm(position - p) > self.rules.collision_dedup_m
+        if last is not None:
+            t, p = last
+            if time_s - t <= self.rules.collision_dedup_s or np.linalg.norm(position - p) <= self.rules.collision_dedup_m:
+                return False
+        self._last[actor_id] = (time_s, position.copy())
+        return True
 
 
 def collision_events(frame: int, time_s: float, ego_xy: np.ndarray, ego_speed: float, contact_ids: np.ndarray, contact_kinds: np.ndarray, dedup: CollisionDeduplicator) -> list[InfractionEvent]:
@@ -63,7 +68,6 @@ def collision_events(frame: int, time_s: float, ego_xy: np.ndarray, ego_speed: f
         return []
     events = []
     for actor_id, kind in zip(contact_ids.tolist(), contact_kinds.tolist()):
-        # Keep updating the last contact while touching, so a long scrape counts once.
         if dedup.register(actor_id, time_s, ego_xy):
             events.append(InfractionEvent(frame, COLLISION_TYPE[ActorKind(kind)], actor_id, ego_speed))
     return events

@@ -94,6 +94,7 @@ class FrameLog:
     controls: list = field(default_factory=list)  # (3,) each
     background_speed: list = field(default_factory=list)
     speed_limit: list = field(default_factory=list)
+    progress_m: list = field(default_factory=list)  # route progress after the frame [m]
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {
@@ -101,6 +102,7 @@ class FrameLog:
             "controls": np.array(self.controls).reshape(-1, 3),
             "background_speed": np.array(self.background_speed, dtype=np.float64),
             "speed_limit": np.array(self.speed_limit, dtype=np.float64),
+            "progress_m": np.array(self.progress_m, dtype=np.float64),
         }
 
 
@@ -141,6 +143,10 @@ class World:
         self._dedup = CollisionDeduplicator(config.rules)
         self.progress_s, self._lateral = route.project(self.ego.position, 0.0)
         self.progress_s = max(self.progress_s, 0.0)
+        # Where the ego projects on the route now: the centre of the next projection's search window.
+        # It follows the ego even where progress stands (more than progress_max_offset_m off the route),
+        # so the lateral offset stays the distance to the route, not to the end of a window left behind.
+        self._route_s = self.progress_s
         self.time_budget_s = route_time_budget_s(route.length_m, float(route.speed_limit.mean()), config.rules)
         self.route_lights = self._lights_on_route()
         self._update_signals()
@@ -269,8 +275,8 @@ class World:
                 events += collision_events(self.frame, self.time_s, state[:2], state[State.SPEED], actors.ids[contact], actors.kind[contact], self._dedup)
         # 2. Route progress, red lights (front crosses a red stop line), deviation.
         prev_front = self.progress_s + self.ego.LENGTH / 2
-        s, lateral = self.route.project(state[:2], self.progress_s)
-        self._lateral = lateral
+        s, lateral = self.route.project(state[:2], self._route_s)
+        self._route_s, self._lateral = s, lateral
         if abs(lateral) <= self.config.progress_max_offset_m:
             self.progress_s = max(self.progress_s, s)
         front = self.progress_s + self.ego.LENGTH / 2
@@ -295,6 +301,7 @@ class World:
         self.log.controls.append(self.ego.controls.copy())
         self.log.background_speed.append(float(actors.speed[near].mean()) if near.any() else np.nan)
         self.log.speed_limit.append(float(self.route.speed_limit[self.route.index_at(self.progress_s)]))
+        self.log.progress_m.append(self.progress_s)
         # 5. Route-ending conditions.
         self._still_s = self._still_s + self.config.dt_s if state[State.SPEED] < rules.blocked_speed else 0.0
         if self.route.length_m - self.progress_s <= self.config.completion_tolerance_m:
