@@ -8,6 +8,7 @@ import pytest
 from rogctl.core.expert import PDMLiteConfig, PDMLiteExpert, RogExpert, make_expert
 from rogctl.core.expert.pdm_lite import idm_target_speed
 from rogctl.core.expert.rog import evaluate_candidates, evaluate_candidates_loop, lane_valid, local_shift, shift_weights
+from rogctl.core.geometry import as_complex
 from rogctl.core.rollout import first_collision
 from rogctl.core.sim import networks
 from rogctl.core.sim.route import RouteLeg
@@ -150,6 +151,72 @@ def test_rog_shifts_around_an_obstacle_that_braking_cannot_avoid():
     assert out.info["replan_success"] is True and out.info["replan_applied"] and out.info["offset_m"] == replan.offset_m
     assert out.controls[2] < -0.1  # steering right, away from the car
     assert out.temp[-1, 1] < -1.0  # the temporal plan moves right
+
+
+def test_local_shift_works_around_where_nominal_braking_meets_the_actor():
+    # App. D.3: the interval comes from the collision prediction at target speed zero, not from
+    # PDM-Collision's no-brake forecast with its inflated ego box
+    world = angled_obstacle_world()
+    expert = RogExpert()
+    expert.reset(world)
+    plan = expert.plan(world)
+    replan = expert.expand(world, plan)
+    car = expert.predicted_actors(plan)
+    collides, frame, _ = first_collision(replan.braking, car, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=False)
+    assert collides[0]
+    braking_meets, _ = plan.table.for_rows(np.zeros(1, dtype=np.int64)).project(as_complex(replan.braking.poses[0, frame, :2]))
+    no_brake_meets, _ = plan.table.for_rows(np.zeros(1, dtype=np.int64)).project(as_complex(plan.forecast.poses[0, plan.overlap_frames[:1], :2]))
+    half = 0.5 * (world.ego.LENGTH + 4.6)
+    assert replan.shift_m[0] == pytest.approx(float(braking_meets[0]) - 5.0 - half, abs=1e-9)
+    assert abs(no_brake_meets[0] - braking_meets[0]) > 0.5  # the two forecasts disagree: the test tells them apart
+
+
+def test_rog_tries_both_sides_of_an_actor_dead_ahead():
+    # a box square across the middle lane, a car beside it on the left: the left shifts (tried first,
+    # as much lane-valid room as the right) all collide, the right ones clear both
+    b = straight_road(n_lanes=3)
+    b.static(("a", "b", 1), START + 18.0, 0.0, 2.0, 1.0, label="box", heading_offset=np.radians(90))
+    b.vehicle(("a", "b", 2), START + 2.0, 15.0, target_speed=15.0, lane_change=False)
+    world = b.build(ego_lane_route(), 15.0, META)
+    expert = RogExpert()
+    expert.reset(world)
+    plan = expert.plan(world)
+    assert plan.emergency_stop
+    cands, first_side, _ = expert.candidates(world, plan)
+    assert first_side == 1.0 and set(cands.sides[1:].tolist()) == {1.0, -1.0}
+    offsets = cands.offsets_m[1:]
+    assert np.all(np.diff(offsets) >= 0.0) and cands.sides[1] == 1.0 and cands.sides[2] == -1.0  # offset, then side
+    replan = expert.expand(world, plan)
+    assert replan.success is True and replan.side == -1.0 and replan.offset_m >= 2.0
+
+
+def test_a_held_replan_is_kept_until_its_shifted_segment_is_passed():
+    world = angled_obstacle_world()
+    expert = RogExpert()
+    expert.reset(world)
+    ends = []  # (route index of the path's start, end of the shifted segment on the nominal path [m])
+    expand = expert.expand
+
+    def recording(w, plan):
+        replan = expand(w, plan)
+        if replan.success:
+            ends.append((plan.route_i0, replan.shift_m[1]))
+        return replan
+
+    expert.expand = recording
+    held = False
+    for _ in range(120):
+        out = expert.act(world)
+        if held and not out.info["holding"] and not out.info["emergency_stop"]:
+            break
+        held = held or out.info["holding"]
+        world.step(out.controls)
+    else:
+        pytest.fail("the replanned path was never released")
+    i0, s_to = ends[-1]
+    # released where the shifted segment ends on the route, not where the (longer) shifted path's own
+    # arc length reaches the nominal one's
+    assert world.progress_s >= world.route.s[i0] + s_to - 0.2
 
 
 def test_rog_without_expansion_brakes_and_only_reports():

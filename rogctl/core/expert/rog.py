@@ -17,13 +17,18 @@ FoV alignment: the whole plan (PDM-Lite included) uses only the actors inside th
 view (:func:`~rogctl.core.sim.fov.in_fov`). Both parts are switchable (``expansion``, ``fov_alignment``);
 with ``expansion=False`` Alg. 2 still runs for the per-frame report but PDM-Lite's plan is driven.
 
-Choices the paper leaves open (:class:`~rogctl.core.expert.config.RogConfig`): the overlap interval
-that Local-Shift works around is PDM-Collision's (Alg. 2 line 1), so nominal braking and every candidate
-go in one batch; the collision-free test uses PDM-Lite's inflated actor forecasts with the true ego box
-and leaves out followers on the route; an actor that hardly moves sideways is avoided on the side away
-from where it stands (both sides are tried when it stands dead ahead); and a replanned path is held
-until its shifted segment is passed, so the manoeuvre is not dropped when the ego slows below the
-emergency speed or the actor leaves the field of view.
+The overlap interval that Local-Shift works around is that of nominal braking with the responsible
+actor (App. D.3: "collision prediction is then performed assuming a target speed of zero. Given the
+resulting predicted collision interval, we locally modify the affected portion"): the braking rollout
+is PDM-Lite's own plan rollout in an emergency stop, so nominal braking and every candidate still go in
+one batch. Where braking misses that actor, PDM-Collision's interval is used.
+
+Choices the paper leaves open (:class:`~rogctl.core.expert.config.RogConfig`): the collision-free test
+uses PDM-Lite's inflated actor forecasts with the true ego box and leaves out followers on the route;
+an actor that hardly moves sideways is avoided on the side away from where it stands, and on both
+sides when it stands dead ahead (the side with more lane-valid room first at each offset); and a
+replanned path is held until its shifted segment is passed, so the manoeuvre is not dropped when the
+ego slows below the emergency speed or the actor leaves the field of view.
 """
 
 from __future__ import annotations
@@ -36,9 +41,9 @@ from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig, RogConfig
 from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, path_frame, plan_points, temporal_points
-from rogctl.core.geometry import Box, as_complex, as_points, path_headings
+from rogctl.core.geometry import Box, arc_length, as_complex, as_points, path_headings
 from rogctl.core.kinematics import State
-from rogctl.core.rollout import ActorRollout, EgoRollout, ego_rollout, first_collision, rollout_from_states
+from rogctl.core.rollout import ActorRollout, EgoRollout, collision_table, ego_rollout, first_collision, rollout_from_states
 from rogctl.core.sim.fov import in_fov
 from rogctl.core.sim.lanes import lane_coordinates
 from rogctl.core.sim.route import ROUTE_SPACING_M, cosine_ease
@@ -103,19 +108,22 @@ class Candidates:
     path_index: np.ndarray
     v_targets: np.ndarray
     offsets_m: np.ndarray
+    sides: np.ndarray | None = None  # (B,) +1 left, −1 right, 0 for nominal braking
 
     def __len__(self) -> int:
         return len(self.path_index)
 
 
-def make_candidates(path: np.ndarray, shifted: np.ndarray, offsets_m: np.ndarray, speeds: list[float]) -> Candidates:
-    """Nominal braking + every (speed, shifted path) pair; ``shifted (D, P, 2)`` with its ``offsets_m (D,)``."""
+def make_candidates(path: np.ndarray, shifted: np.ndarray, offsets_m: np.ndarray, speeds: list[float], sides: np.ndarray | None = None) -> Candidates:
+    """Nominal braking + every (speed, shifted path) pair; ``shifted (D, P, 2)`` in the order tried at each
+    speed, with its ``offsets_m (D,)`` and ``sides (D,)`` (+1 left, −1 right; default all 0)."""
     D = len(shifted)
     paths = np.concatenate([path[None], shifted], 0)
     path_index = np.concatenate([[0], np.tile(np.arange(1, D + 1), len(speeds))]).astype(np.int64)
     v_targets = np.concatenate([[0.0], np.repeat(np.asarray(speeds, dtype=np.float64), D)])
     offsets = np.concatenate([[0.0], np.tile(np.asarray(offsets_m, dtype=np.float64), len(speeds))])
-    return Candidates(paths, path_index, v_targets, offsets)
+    sides = np.zeros(D) if sides is None else np.asarray(sides, dtype=np.float64)
+    return Candidates(paths, path_index, v_targets, offsets, np.concatenate([[0.0], np.tile(sides, len(speeds))]))
 
 
 def evaluate_candidates(
@@ -223,7 +231,10 @@ class RogExpert(PDMLiteExpert):
             _, table, s_ego = path_frame(path, ego)
             geo = plan_points(table, s_ego, ego[:3], self.config)
             temp = temporal_points(replan.rollout, 0, ego[:3], self.config)
-            self._held = (path, plan.route_i0, replan.shift_m[1])
+            # the end of the shifted segment, as an arc length on the shifted path (which the held plan
+            # measures the ego on): its ease-in makes it longer than the nominal path up to there
+            s_to = float(np.interp(replan.shift_m[1], plan.cum, arc_length(path)))
+            self._held = (path, plan.route_i0, s_to)
         controls = self.drive(plan.ego, table, target)
         info = self.info(plan)
         actor_id = plan.actor_id
@@ -264,15 +275,23 @@ class RogExpert(PDMLiteExpert):
         if o < 0:
             return make_candidates(plan.path, np.zeros((0,) + plan.path.shape), np.zeros(0), []), 0.0, (np.nan, np.nan)
         length = world.ego.LENGTH
-        s_first, s_last = self._overlap_arc(plan, o, length)
+        s_first, s_last = self._overlap_arc(plan, o, (length, world.ego.WIDTH))
         half = 0.5 * (length + float(plan.actors.boxes[o, Box.LENGTH]))
         s_from, s_to = s_first - rc.shift_before_m - half, s_last + rc.shift_after_m + half
         weights = shift_weights(plan.cum, s_from, s_to, rc.ease_m)
         offsets = rc.offsets_m
-        side, shifted, valid = self._shift_side(world, plan, o, s_first, weights, offsets)
+        sides = self._shift_sides(plan, o, s_first)
+        tried = [(side, local_shift(plan.path, weights, offsets, side)) for side in sides]
+        tried = [(side, shifted, lane_valid(world, plan.route_i0, shifted, weights, rc)) for side, shifted in tried]
+        tried.sort(key=lambda t: -int(t[2].sum()))  # stable: the side with more lane-valid room first
+        # at each offset one candidate per side, so the order is (speed desc, offset asc, side)
+        shifted = np.stack([t[1] for t in tried], axis=1).reshape(-1, *plan.path.shape)
+        valid = np.stack([t[2] for t in tried], axis=1).reshape(-1)
+        side_of = np.tile([t[0] for t in tried], len(offsets))
+        offset_of = np.repeat(offsets, len(tried))
         v = float(plan.ego[State.SPEED])
         speeds = [f * v for f in (rc.junction_speed_factors if world.in_junction else rc.speed_factors)]
-        return make_candidates(plan.path, shifted[valid], offsets[valid], speeds), side, (s_from, s_to)
+        return make_candidates(plan.path, shifted[valid], offset_of[valid], speeds, side_of[valid]), float(tried[0][0]), (s_from, s_to)
 
     def expand(self, world, plan: NominalPlan) -> Replan:
         """Alg. 2 for this frame's nominal plan (called when PDM-Collision requests an emergency stop)."""
@@ -294,23 +313,31 @@ class RogExpert(PDMLiteExpert):
             return Replan(rttc, False, plan.path, 0.0, 0.0, braking, **base)
         b = int(free[0])  # candidates are ordered by (target speed desc, offset asc)
         chosen = cands.paths[cands.path_index[b]]
+        base["side"] = float(cands.sides[b])
         return Replan(rttc, True, chosen, float(cands.v_targets[b]), float(cands.offsets_m[b]), roll.select([b]), **base)
 
-    def _overlap_arc(self, plan: NominalPlan, o: int, ego_length: float) -> tuple[float, float]:
-        """Arc lengths on the nominal path of the ego at the first and last predicted overlap with actor o
-        (from PDM-Collision's forecast; from the actor's place on the route when the forecast misses it)."""
-        f0, f1 = plan.overlap_frames
+    def _overlap_arc(self, plan: NominalPlan, o: int, ego_size: tuple[float, float]) -> tuple[float, float]:
+        """Arc lengths on the nominal path of the ego at the first and last predicted overlap with actor o:
+        of nominal braking (the plan's rollout in an emergency stop) against o's forecast as the
+        collision-free test sees it (App. D.3); where braking misses o, of PDM-Collision's forecast; where
+        that misses it too, the actor's place on the route."""
+        rc, H = self.rog_config, self.config.plan_horizon
+        forecast = rollout_from_states(plan.actors.select([o]), plan.states[[o], :H], rc.validate_inflated_actors, plan.near_lane_change, self.config.inflation)
+        first, last = collision_table(plan.rollout, forecast, *ego_size, rc.validate_inflated_ego, self.config.inflation)
+        rollout, (f0, f1) = plan.rollout, (int(first[0, 0]), int(last[0, 0]))
+        if f0 < 0:
+            rollout, (f0, f1) = plan.forecast, plan.overlap_frames
         if f0 >= 0:
-            xy = plan.forecast.poses[0, [f0, f1], :2]
+            xy = rollout.poses[0, [f0, f1], :2]
             s, _ = plan.table.for_rows(np.zeros(2, dtype=np.int64)).project(as_complex(xy))
             return float(s[0]), float(s[1])
         s_actor = plan.s_ego + float(plan.where.s_rel[o])
-        half = 0.5 * (ego_length + float(plan.actors.boxes[o, Box.LENGTH]))
+        half = 0.5 * (ego_size[0] + float(plan.actors.boxes[o, Box.LENGTH]))
         return s_actor - half, s_actor + half
 
-    def _shift_side(self, world, plan: NominalPlan, o: int, s_first: float, weights: np.ndarray, offsets: np.ndarray):
+    def _shift_sides(self, plan: NominalPlan, o: int, s_first: float) -> list[float]:
         """The side (+1 left, −1 right) away from actor o's direction of motion — away from where it
-        stands when it hardly moves sideways — with the shifted paths and their lane validity."""
+        stands when it hardly moves sideways —, or both when it stands still dead ahead."""
         rc = self.rog_config
         cum = plan.cum
         p = as_points(plan.table.point_at(np.array([[s_first]])))[0, 0]
@@ -320,15 +347,7 @@ class RogExpert(PDMLiteExpert):
         v_lat = float(plan.actors.velocity[o] @ normal)
         pos_lat = float((plan.actors.xy[o] - p) @ normal)
         if abs(v_lat) >= rc.min_lateral_speed_mps:
-            sides = [-np.sign(v_lat)]
-        elif abs(pos_lat) > 0.1:
-            sides = [-np.sign(pos_lat)]
-        else:  # dead ahead and still: the side that leaves more room
-            sides = [1.0, -1.0]
-        best = None
-        for side in sides:
-            shifted = local_shift(plan.path, weights, offsets, side)
-            valid = lane_valid(world, plan.route_i0, shifted, weights, rc)
-            if best is None or valid.sum() > best[2].sum():
-                best = (float(side), shifted, valid)
-        return best
+            return [float(-np.sign(v_lat))]
+        if abs(pos_lat) > 0.1:
+            return [float(-np.sign(pos_lat))]
+        return [1.0, -1.0]
