@@ -156,6 +156,7 @@ CASES = {
     "collect/parquet-as-checkpoint": ([*DAGGER, "{in}/samples.parquet"], "not a torch checkpoint"),
     "collect/negative-window": ([*DAGGER, "{in}/model.pt", "--pre-window", "-1"], "--pre-window"),
     "collect/post-window-0": ([*DAGGER, "{in}/model.pt", "--post-window", "0"], "--post-window"),
+    "collect/solvability-without-replanning-expert": ([*DAGGER, "{in}/model.pt", "--expert", "pdm_lite"], "--trigger solvability needs --expert rog"),
     "collect/every-0": ([*COLLECT, "--driver", "expert", "--every", "0"], "--every"),
     "collect/workers-0": ([*COLLECT, "--driver", "expert", "--workers", "0"], "--workers"),
     "collect/unknown-backend": ([*COLLECT, "--driver", "expert", "--backend", "spark"], "unknown backend 'spark'"),

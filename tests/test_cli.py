@@ -73,3 +73,30 @@ def test_user_mistakes_exit_2_with_one_line(args, needle, capsys, tmp_path, monk
 def test_console_script_entry_point(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "rogctl.cli", "scenarios", "--benchmark", "idx"], capture_output=True, text=True)
     assert proc.returncode == 2 and "unknown benchmark 'idx'" in proc.stderr
+
+
+def test_pretraining_collection_drives_the_ablated_expert_it_is_asked_for(tmp_path, capsys, monkeypatch):
+    import json
+    from pathlib import Path
+
+    import pyarrow.parquet as pq
+
+    from rogctl.core import collect as collect_module
+
+    built = []
+    original = collect_module.make_driver
+
+    def recording(name, **options):
+        driver = original(name, **options)
+        built.append((name, getattr(driver, "expansion", None), getattr(driver, "fov_alignment", None)))
+        return driver
+
+    monkeypatch.setattr(collect_module, "make_driver", recording)  # --workers 1 runs the routes here
+    tiny = str(Path(__file__).parent / "data" / "tiny.toml")
+    out = tmp_path / "pretrain.parquet"
+    code, _, err = run(["collect", "--driver", "expert", "--expert", "rog", "--no-expansion", "--profile", tiny, "--benchmark", "id",
+                        "--max-frames", "6", "--workers", "1", "--out", str(out)], capsys)
+    assert code == 0, err
+    assert built and set(built) == {("rog", False, True)}
+    provenance = json.loads(pq.read_schema(out).metadata[b"rogctl.provenance"])
+    assert provenance["expert_options"] == {"expansion": False, "fov_alignment": True}

@@ -45,3 +45,23 @@ def test_every_sample_records_the_ego_speed_of_its_own_frame(infraction_episode)
         assert sample["frame"] == seen["frame"]
         assert sample["ego_speed"] == seen["ego_speed"], (sample["phase"], sample["frame"])
     assert len({s["ego_speed"] for s, _ in pre}) > 1  # the student accelerates through its window
+
+
+def test_a_solvability_takeover_records_whether_the_student_saw_its_actor():
+    from rogctl.core.sim.fov import in_fov
+
+    spec = next(s for s in benchmark_routes("train", load_profile(str(TINY))) if s.scenario == "crossing_object")
+    world = build_route_world(spec, WorldConfig(ego_noise=0.0))
+
+    def hook(w, out):  # the ids in the student's FoV at this frame
+        actors = w.actors()
+        return {"frame": w.frame, "visible": set(actors.ids[in_fov(w.ego_state[:3], actors.boxes)].tolist())}
+
+    result = run_episode(world, FullThrottle(), make_driver("rog"), "solvability", "test", max_frames=200, frame_hook=hook)
+    events = [e for e in result.events if e.trigger == "solvability"]
+    assert events, "the full-throttle student should need a solvability takeover for the crossing object"
+    seen = {a["frame"]: a["visible"] for a in result.annotations}
+    for event in events:
+        assert event.actor_id >= 0
+        assert event.actor_visible == (event.actor_id in seen[event.frame])
+    assert any(e.actor_visible for e in events)  # the crossing object is ahead, in view

@@ -54,6 +54,9 @@ def collect(
         raise UserError("--no-expansion / --no-fov-alignment apply to --expert rog only")
     if expert not in EXPERT_DRIVERS:
         raise UserError(f"unknown --expert '{expert}'; valid: {', '.join(EXPERT_DRIVERS)}")
+    if trigger == "solvability" and expert != "rog":
+        # PDM-Lite does not replan: it reports no R-TTC or replanning outcome, so the trigger would never fire
+        raise UserError(f"--trigger solvability needs --expert rog (the trigger reads its R-TTC and replanning outcome), not {expert}")
     if benchmark not in BENCHMARKS:
         raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
     check_backend(backend, address)
@@ -66,15 +69,15 @@ def collect(
         max_frames=max_frames or int(prof["collect"]["max_frames"]), world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])),
         command=tuple(command_line()), seed=seed,
     )
+    options = {"expansion": not no_expansion, "fov_alignment": not no_fov_alignment} if expert == "rog" else {}
     if trigger is None:
-        cfg = CollectConfig(every=every or int(prof["collect"]["pretrain_every"]), **common)
+        cfg = CollectConfig(every=every or int(prof["collect"]["pretrain_every"]), expert_options=options, **common)
         run, label = run_collect_expert, f"{expert} on {benchmark}"
     else:
         from rogctl.core.policy.checkpoint import load_checkpoint
         from rogctl.core.triggers import TriggerConfig
 
         load_checkpoint(model)  # refuse a bad checkpoint before any work
-        options = {"expansion": not no_expansion, "fov_alignment": not no_fov_alignment} if expert == "rog" else {}
         cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(pre_window=pre_window, post_window=post_window), **common)
         run, label = run_collect_dagger, f"{trigger} takeovers, {model.stem} + {expert}"
     total = len(benchmark_routes(benchmark, prof) if trigger is None else dagger_routes(benchmark, prof))

@@ -8,7 +8,7 @@ made; the DAgger episodes (``core/episode.py``) use it too.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +20,7 @@ from rogctl.core.policy.featurizer import FeaturizerConfig, featurize, featurize
 from rogctl.core.sim.benchmarks import RouteSpec, benchmark_routes, build_route_world, dagger_routes
 from rogctl.core.sim.world import World, WorldConfig
 from rogctl.core.stage import StageBackend, assemble_stage, run_route_stage
+from rogctl.core.triggers import TriggerConfig
 
 NAN = float("nan")
 
@@ -93,11 +94,12 @@ class PretrainTask:
     world: WorldConfig
     featurizer: FeaturizerConfig
     run_id: str
+    expert_options: dict = field(default_factory=dict)  # the RoG expert's ablation switches
 
     def __call__(self, spec: RouteSpec) -> dict[str, list[dict]]:
         from rogctl.core.ttc import nuplan_ttc
 
-        driver = make_driver(self.expert)
+        driver = make_driver(self.expert, **self.expert_options)
         world = build_route_world(spec, self.world)
         driver.reset(world)
         size = (world.ego.LENGTH, world.ego.WIDTH)
@@ -116,6 +118,7 @@ class CollectConfig(StageBackend):
     out: Path
     profile: dict
     expert: str = "pdm_lite"
+    expert_options: dict = field(default_factory=dict)
     benchmark: str = "train"
     every: int = 1
     max_frames: int = 2400
@@ -146,14 +149,14 @@ def run_collect_expert(cfg: CollectConfig, on_route: Callable[[str, int], None] 
     """The pre-training collection over the benchmark's routes, resumable per route."""
     specs = benchmark_routes(cfg.benchmark, cfg.profile)
     store = ShardStore(cfg.out)
-    task = PretrainTask(cfg.expert, cfg.every, cfg.max_frames, cfg.world, cfg.featurizer, f"pretrain-{cfg.profile['name']}")
+    task = PretrainTask(cfg.expert, cfg.every, cfg.max_frames, cfg.world, cfg.featurizer, f"pretrain-{cfg.profile['name']}", dict(cfg.expert_options))
     failures, _ = run_route_stage(
         specs, task, store, {"samples": "samples"}, cfg,
         on_route=(lambda route_id, tables: on_route(route_id, len(tables["samples"]))) if on_route else None, world_config=cfg.world,
     )
     if failures:
         return CollectResult(cfg.out, 0, failures, {})
-    provenance = build_provenance(list(cfg.command), seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"expert": cfg.expert, "every": cfg.every, **featurizer_metadata(cfg.featurizer)})
+    provenance = build_provenance(list(cfg.command), seeds={"seed": cfg.seed}, profile=cfg.profile["name"], extra={"expert": cfg.expert, "expert_options": cfg.expert_options, "every": cfg.every, **featurizer_metadata(cfg.featurizer)})
     assemble_stage(store, specs, [("samples", "samples", cfg.out)], provenance)
     return _result(cfg.out)
 
@@ -213,10 +216,10 @@ class DaggerConfig(StageBackend):
     model: Path
     mode: str
     expert: str = "rog"
-    expert_options: dict = None
+    expert_options: dict = field(default_factory=dict)
     benchmark: str = "train"
     max_frames: int = 2400
     world: WorldConfig = WorldConfig()
-    triggers: object = None
+    triggers: TriggerConfig = TriggerConfig()
     command: tuple[str, ...] = ()
     seed: int = 0

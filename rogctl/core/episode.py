@@ -94,16 +94,16 @@ def run_episode(
     takeover_left, active = 0, None  # frames of expert control still to go, and their event
     size = (world.ego.LENGTH, world.ego.WIDTH)
 
-    def open_window(trigger: str, outcome: str, actor_id: int, pre: bool, post: int) -> None:
+    def open_window(trigger: str, outcome: str, actor_id: int, pre: bool, post: int, visible: frozenset) -> None:
+        """``visible``: the actor ids in the student's FoV at its last frame before the takeover."""
         nonlocal takeover_left, active
-        ev = TakeoverEvent(len(result.events), trigger, outcome, world.frame, actor_id, False)
+        ev = TakeoverEvent(len(result.events), trigger, outcome, world.frame, actor_id, actor_id >= 0 and actor_id in visible)
         if pre:
             # The pre-takeover frames: the last student frames, labelled with the expert's counterfactual plans.
             for b in buffer:
                 result.samples.append(claimed_row(b.row, phase="pre", trigger=trigger, event_type=outcome, event_id=ev.event_id, frames_to_event=ev.frame - b.frame, actor_id=actor_id, actor_visible=actor_id in b.visible_ids))
                 result.annotations.append(b.annotation)
                 ev.pre_frames += 1
-            ev.actor_visible = bool(buffer and actor_id in buffer[-1].visible_ids)
         buffer.clear()
         result.events.append(ev)
         takeover_left, active = post, ev
@@ -126,9 +126,9 @@ def run_episode(
             if mode == "solvability":
                 outcome = solvability.update(bool(info.get("emergency_stop", False)), float(info.get("rttc", np.inf)), info.get("replan_success"))
                 if outcome is not None:
-                    open_window("solvability", outcome, int(info.get("actor_id", -1)), pre=False, post=config.post_window)
+                    open_window("solvability", outcome, int(info.get("actor_id", -1)), pre=False, post=config.post_window, visible=visible_ids)
             if outcome is None and restart_trigger and restart.update(world.ego_state[3], expert_out.target_speed):
-                open_window("restart", RestartTrigger.RESTART, -1, pre=False, post=config.restart_post_window)
+                open_window("restart", RestartTrigger.RESTART, -1, pre=False, post=config.restart_post_window, visible=visible_ids)
             student_in_control = takeover_left == 0
         else:
             solvability.update(False, np.inf, None)  # keep the 2-of-4 window aligned with time
@@ -155,7 +155,8 @@ def run_episode(
             fired = infraction.update([t for t, _ in started])
             if fired is not None:
                 actor = next(int(a) for t, a in started if t == fired)
-                open_window("infraction", fired, actor, pre=True, post=config.post_window)
+                # this frame was the student's last: its FoV is that of the newest pre-takeover sample
+                open_window("infraction", fired, actor, pre=True, post=config.post_window, visible=visible_ids)
     world.finalize()
     result.frames = world.frame
     return result
