@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 import torch
 
@@ -179,3 +180,27 @@ def test_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, sa
 def test_config_needs_exactly_one_of_init_and_from_scratch(tmp_path, samples):
     with pytest.raises(ValueError, match="exactly one"):
         FinetuneConfig(data=[samples], out=tmp_path / "m.pt")
+
+
+def test_post_training_learns_from_every_route_and_pre_training_holds_one_out(tmp_path, samples, capsys):
+    from rogctl.cli import main
+
+    init = save_checkpoint(tmp_path / "init.pt", build_model(TINY, FeaturizerConfig(), seed=0), FeaturizerConfig(), TINY, {})
+    # 96 samples on 6 routes, batches of 16, one epoch: 6 steps on all routes, 5 with one held out
+    common = ["--epochs", "1", "--batch-size", "16", "--lr", "1e-4", "--profile", "quick"]
+
+    def steps(*mode: str) -> tuple[int, float]:
+        out = tmp_path / f"run{len(list(tmp_path.glob('run*.pt')))}.pt"
+        try:
+            main(["finetune", str(samples), *mode, "--out", str(out), *common])
+        except SystemExit as exc:
+            assert exc.code in (0, None), capsys.readouterr().err
+        log = pq.read_table(log_path_for(out)).to_pydict()
+        return len(log["step"]), log["val_loss"][-1]
+
+    post_steps, post_val = steps("--init", str(init))
+    assert post_steps == 6 and math.isnan(post_val)  # the paper post-trains on all of its data
+    scratch_steps, scratch_val = steps("--from-scratch")
+    assert scratch_steps == 5 and math.isfinite(scratch_val)
+    held, held_val = steps("--init", str(init), "--val-fraction", "0.2")
+    assert held == 5 and math.isfinite(held_val)

@@ -20,6 +20,10 @@ def finetune(
     batch_size: int = typer.Option(None, "--batch-size", min=1, help="Batch (default: 24, or the profile's)."),
     lr: float = typer.Option(None, "--lr", min=1e-9, help="Learning rate (default: 1e-5, or the profile's)."),
     seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Seed of initialisation, shuffling and the validation split."),
+    val_fraction: float = typer.Option(
+        None, "--val-fraction", min=0.0, max=0.5,
+        help="Share of the routes held out for the validation loss (default: 0.1 with --from-scratch; 0 with --init, so post-training learns from every sample, as in the paper).",
+    ),
     max_steps: int = typer.Option(None, "--max-steps", min=1, help="Stop after this many steps."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing checkpoint."),
 ) -> None:
@@ -39,6 +43,7 @@ def finetune(
         batch_size=batch_size or (int(f["pretrain_batch"]) if from_scratch else 24),
         lr=lr or (float(f["pretrain_lr"]) if from_scratch else 1e-5),
         seed=seed, max_steps=max_steps, schedule="cosine" if from_scratch else "constant",
+        val_fraction=(0.1 if from_scratch else 0.0) if val_fraction is None else val_fraction,
         command=command_line(), profile=prof["name"],
     )
     with progress_bar(TextColumn("[bold]finetune[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn()) as bar:
@@ -47,7 +52,8 @@ def finetune(
             result = run_finetune(cfg, progress=lambda step, loss: bar.update(task, completed=step, loss=f"{loss:.3f}"), on_start=lambda total: bar.update(task, total=total))
         except FinetuneError as exc:
             raise UserError(str(exc)) from None
-    console.print(f"{result.steps} steps, {result.epochs} epochs, final validation L1 {result.final_val_loss:.3f} m · wrote {result.checkpoint} and {result.log_path}")
+    validation = "no validation split" if result.final_val_loss != result.final_val_loss else f"final validation L1 {result.final_val_loss:.3f} m"
+    console.print(f"{result.steps} steps, {result.epochs} epochs, {validation} · wrote {result.checkpoint} and {result.log_path}")
 
 
 def register(app: typer.Typer) -> None:
