@@ -146,12 +146,27 @@ def test_stopping_at_red_is_no_infraction_and_npcs_queue():
 def test_leaving_the_road_is_outside_lanes():
     b = _straight_scene(lanes=1)
     world = b.build([RouteLeg(("a", "b", 0), 50.0, 350.0)], 8.0, SceneMeta("test", "base", 0, "-"))
+    started = []
     for k in range(60):
         world.step(np.array([0.2, 0.0, 0.6 if k < 15 else 0.0]))
+        if world.outside_started:
+            started.append(world.frame)
     world.finalize()
     outside = [e for e in world.events if e.type == "outside_lanes"]
     assert len(outside) == 1 and outside[0].value > 1.0
     assert world.outside_m == pytest.approx(outside[0].value)
+    assert len(started) == 1 and outside[0].frame == started[0] < world.frame  # stamped when it began
+
+
+def test_standing_still_for_60_s_blocks_the_agent_at_frame_1200():
+    b = _straight_scene(lanes=1, length=1000.0)  # an 800 m route: a 120 s budget
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 850.0)], 0.0, SceneMeta("test", "base", 0, "-"))
+    for _ in range(1300):
+        world.step(np.array([0.0, 1.0, 0.0]))
+        if world.done:
+            break
+    assert world.end_reason == "agent_blocked" and world.frame == 1200  # 60 s at 20 Hz, not one frame late
+    assert [e.type for e in world.events] == ["agent_blocked"]
 
 
 def test_route_completion_reaches_100():

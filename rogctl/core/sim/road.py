@@ -5,7 +5,7 @@ a time (O(N) Python calls per query, O(N²) per frame) and ``Road.step`` tests a
 collisions. Here each lane's coordinates of all road users are computed once per frame with numpy
 and reused by every query of that frame; collisions between background vehicles are only resolved for
 pairs that pass a vectorized radius pre-filter. The ego's contacts are the world's business
-(``World._ego_contacts``), not highway-env's, so the ego never gets "crashed" and stays drivable.
+(``World._detect``), not highway-env's, so the ego never gets "crashed" and stays drivable.
 """
 
 from __future__ import annotations

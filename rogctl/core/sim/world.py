@@ -1,9 +1,9 @@
 """The driving world: highway-env roads and IDM/MOBIL traffic, an ego driven by (throttle, brake, steer),
 traffic lights, crossing objects, infractions and route completion at 20 Hz (DESIGN §3).
 
-A frame is: scenario behaviours → signal update → every NPC decides (IDM/MOBIL) → everything moves
-(the ego through :func:`~rogctl.core.kinematics.ego_step`) → the ego's contacts and the other
-infractions are detected → route progress. Nothing here uses highway-env's gym envs, rewards or
+A frame is: scenario behaviours → every NPC decides (IDM/MOBIL, seeing the signals of the frame
+before) → everything moves (the ego through :func:`~rogctl.core.kinematics.ego_step`) → signal update
+→ the ego's contacts, route progress and the other infractions are detected. Nothing here uses highway-env's gym envs, rewards or
 pandas observations.
 """
 
@@ -138,8 +138,9 @@ class World:
         self.driven_m = 0.0
         self.outside_m = 0.0
         self._outside_run_m: float | None = None
+        self._outside_from = -1  # the frame the open excursion began (its event's frame)
         self.outside_started = False  # the ego left the lanes in this very frame
-        self._still_s = 0.0
+        self._still_frames = 0  # frames in a row below the blocked speed (frames: a sum of 0.05 s drifts)
         self._dedup = CollisionDeduplicator(config.rules)
         self.progress_s, self._lateral = route.project(self.ego.position, 0.0)
         self.progress_s = max(self.progress_s, 0.0)
@@ -283,14 +284,17 @@ class World:
         for light, s_stop in self.route_lights:
             if prev_front < s_stop <= front and light.state == Signal.RED:
                 events.append(InfractionEvent(self.frame, "red_light", light.light_id, state[State.SPEED]))
-        # 3. Outside lanes (junctions exempt); one event per excursion carrying its length.
+        # 3. Outside lanes (junctions exempt); one event per excursion carrying its length, logged when
+        # it ends (the length is known then) with the frame it began.
         outside = not self.in_junction and not self._on_route_road(state[:2], state[State.YAW])
         self.outside_started = outside and self._outside_run_m is None
+        if self.outside_started:
+            self._outside_from = self.frame
         if outside:
             self.outside_m += step_m
             self._outside_run_m = (self._outside_run_m or 0.0) + step_m
         elif self._outside_run_m is not None:
-            events.append(InfractionEvent(self.frame, "outside_lanes", -1, self._outside_run_m))
+            events.append(InfractionEvent(self._outside_from, "outside_lanes", -1, self._outside_run_m))
             self._outside_run_m = None
         # 4. Background traffic speed (efficiency, min speed) and the log.
         # Background speed: moving vehicles near the ego (queued, stopped vehicles would make the
@@ -303,13 +307,13 @@ class World:
         self.log.speed_limit.append(float(self.route.speed_limit[self.route.index_at(self.progress_s)]))
         self.log.progress_m.append(self.progress_s)
         # 5. Route-ending conditions.
-        self._still_s = self._still_s + self.config.dt_s if state[State.SPEED] < rules.blocked_speed else 0.0
+        self._still_frames = self._still_frames + 1 if state[State.SPEED] < rules.blocked_speed else 0
         if self.route.length_m - self.progress_s <= self.config.completion_tolerance_m:
             self._end("completed", events)
         elif abs(lateral) > rules.deviation_m:
             events.append(InfractionEvent(self.frame, "route_deviation", -1, abs(lateral)))
             self._end("route_deviation", events)
-        elif self._still_s >= rules.blocked_s:
+        elif self._still_frames >= round(rules.blocked_s / self.config.dt_s):
             events.append(InfractionEvent(self.frame, "agent_blocked"))
             self._end("agent_blocked", events)
         elif self.time_s >= self.time_budget_s:
@@ -319,7 +323,7 @@ class World:
 
     def _end(self, reason: str, events: list[InfractionEvent]) -> None:
         if self._outside_run_m is not None:
-            events.append(InfractionEvent(self.frame, "outside_lanes", -1, self._outside_run_m))
+            events.append(InfractionEvent(self._outside_from, "outside_lanes", -1, self._outside_run_m))
             self._outside_run_m = None
         self.end_reason = reason
 
