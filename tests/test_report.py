@@ -458,3 +458,51 @@ def test_replay_holds_the_steer_across_missing_frames():
     full = replay_ego_path(np.arange(5), np.array([10.0, 10.0, 11.0, 12.0, 13.0]), np.array([0.3, 0.0, 0.0, 0.0, 0.0]))
     np.testing.assert_allclose(poses, full[[0, 1, 4]], atol=1e-12)
     assert poses[1, 2] > 0 and poses[2, 2] == poses[1, 2]  # turned left in frame 0, straight after
+
+
+@pytest.mark.e2e
+def test_ood_class_table_is_the_harmonic_mean_of_ds_and_sr(reports, study):
+    import polars as pl
+
+    from rogctl.core.sim.scenarios import VARIANTS
+
+    def class_hms(driver: str) -> dict[str, float]:
+        gen = pl.read_parquet(study / "eval" / f"{driver}_ood.parquet").filter(pl.col("split") == "generalization")
+        gen = gen.with_columns(pl.col("variant").replace_strict({n: v.ood_class for n, v in VARIANTS.items()}).alias("ood_class"))
+        out = {}
+        for (c,), part in gen.group_by("ood_class"):
+            ds, sr = part["ds"].mean(), 100.0 * part["success"].mean()
+            out[c] = 2 * ds * sr / (ds + sr) if ds + sr > 0 else 0.0
+        return out
+
+    md = (reports / "tables" / "ood_scenarios.md").read_text()
+    header = next(line for line in md.splitlines() if line.startswith("| Method"))
+    names = [c.strip().removeprefix("Gen. HM(DS, SR) ") for c in header.strip("|").split("|")]
+    cells = lambda prefix: [c.strip() for c in next(l for l in md.splitlines() if l.startswith(prefix)).strip("|").split("|")]  # noqa: E731,E741
+    full, pre = class_hms("rog_dagger"), class_hms("pretrained")
+    row, delta = cells("| RoG-DAgger (full)"), cells("| Δ RoG-DAgger")
+    for c, hm in full.items():
+        assert float(row[names.index(c)].split()[0]) == pytest.approx(hm, abs=0.05), c
+        assert float(delta[names.index(c)].split()[0].replace("−", "-")) == pytest.approx(hm - pre[c], abs=0.05), c
+    mean_delta = np.mean(list(full.values())) - np.mean(list(pre.values()))
+    assert float(delta[names.index("Mean")].split()[0].replace("−", "-")) == pytest.approx(mean_delta, abs=0.05)
+    assert "Base SR" in md and "Gen. SR" in md  # the per-scenario panel has both metrics, as the paper's
+
+
+@pytest.mark.e2e
+def test_ttc_figure_plots_shares_of_all_frames(study, monkeypatch, tmp_path):
+    import matplotlib.axes
+
+    from rogctl.core.report.figures import draw_ttc_shift
+
+    drawn = []
+    original = matplotlib.axes.Axes.hist
+
+    def recording(self, x, *args, **kwargs):
+        drawn.append((np.asarray(x), kwargs.get("weights"), kwargs.get("density")))
+        return original(self, x, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "hist", recording)
+    draw_ttc_shift(Artifacts(study), tmp_path / "ttc.png")
+    pre = drawn[0]  # the pre-training data: 1 critical frame of 100
+    assert not pre[2] and pre[1] is not None and pre[1].sum() == pytest.approx(1.0)  # 1 % of its frames, not a density of 1

@@ -75,13 +75,17 @@ def draw_ttc_shift(art: Artifacts, path: Path) -> Path:
         share = 100.0 * critical.size / ttc.size if ttc.size else float("nan")
         legend = f"{label}: {critical.size:,} of {ttc.size:,} frames ({share:.1f} %)"
         if critical.size:
-            ax.hist(critical, bins=bins, density=True, color=colour, alpha=0.35, label=legend)
-            ax.hist(critical, bins=bins, density=True, color=colour, histtype="step", linewidth=1.8)
+            # each frame weighs 1 / all frames of its source: the bars are shares of all its frames, so the
+            # two sources compare by how often they are critical (frames above 2 s are cut off, not
+            # renormalised away)
+            weights = np.full(critical.size, 100.0 / ttc.size)
+            ax.hist(critical, bins=bins, weights=weights, color=colour, alpha=0.35, label=legend)
+            ax.hist(critical, bins=bins, weights=weights, color=colour, histtype="step", linewidth=1.8)
         else:
             ax.plot([], [], color=colour, label=legend + " — none")
     ax.set_xlim(0.0, TTC_MAX_S)
     ax.set_xlabel("nuPlan time-to-collision [s] (frames with TTC ≤ 2 s)")
-    ax.set_ylabel("density [1/s]")
+    ax.set_ylabel(f"share of all frames [%] per {bins[1] - bins[0]:.1f} s bin")
     ax.set_title("Closed-loop inference visits lower TTCs than the pre-training data (Fig. 1)")
     ax.legend(loc="upper left", fontsize=8, title="frames with TTC ≤ 2 s", title_fontsize=8)
     ax.grid(alpha=0.3)

@@ -21,7 +21,7 @@ DESCRIPTIONS = {
     "tables/diagnose": "App. D.1 (Tab. 6) — PDM-Lite plan collision rates pre/post takeover, with the paper's numbers",
     "tables/data": "Tab. 7 — post-training data by phase and trigger, filter removals, the mix",
     "tables/abilities": "Tab. 8 — efficiency, comfort, multi-ability success on id",
-    "tables/ood_scenarios": "Tab. 8–9 (OOD appendix) — DS per OOD class and per scenario",
+    "tables/ood_scenarios": "Tab. 8–9 (OOD appendix) — HM(DS, SR) per OOD class; DS and SR per scenario",
     "tables/claims": "Claims C1–C9 of the paper: measured effect, 95 % CI, verdict",
     "tables/cost": "What the paper profile costs per stage on 2, 32 and 256 cores, from the measured per-route costs; CI sizing",
     "figures/ttc_shift": "Fig. 1 — nuPlan TTC ≤ 2 s: pre-training data vs closed-loop inference (densities)",

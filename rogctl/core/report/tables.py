@@ -10,7 +10,7 @@ failures           Tab. 5: why the pre-trained student fails on id
 diagnose           App. D.1 (Tab. 6): PDM-Lite's pre/post-takeover plan collision rates
 data               Tab. 7: post-training data by phase and trigger, filter removals, the mix
 abilities          Tab. 8: efficiency, comfort, multi-ability success per driver on id
-ood_scenarios      Tab. 8/9 of the OOD appendix: DS per OOD class and per scenario
+ood_scenarios      Tab. 8/9 of the OOD appendix: HM(DS, SR) per OOD class, DS and SR per scenario
 =================  ==========================================================================
 
 Every mean comes with its 95 % bootstrap CI and the number of routes (or events) behind it; each
@@ -48,6 +48,8 @@ from rogctl.core.report.artifacts import (
 from rogctl.core.report.cost import build_cost
 from rogctl.core.report.render import Column, ReportTable, Section, Tabular
 from rogctl.core.report.stats import (
+    N_BOOT,
+    Difference,
     Estimate,
     boot_means,
     boot_sums,
@@ -180,6 +182,45 @@ def _hm_ds_sr(df: pl.DataFrame, seed: int, key: str) -> Estimate:
     boots = boot_means(values, rng_for(seed, stream("hm", key)))
     point = harmonic_mean(values[:, 0].mean(), values[:, 1].mean())
     return from_boot(float(point), harmonic_mean(boots[:, 0], boots[:, 1]), len(values))
+
+
+def _hm_boots(df: pl.DataFrame, rng: np.random.Generator) -> np.ndarray:
+    """(N_BOOT,) bootstrap harmonic means of a route set's DS and SR (routes resampled jointly)."""
+    boots = boot_means(np.stack([df["ds"].to_numpy(), df["success"].to_numpy().astype(float) * 100.0], axis=1), rng)
+    return harmonic_mean(boots[:, 0], boots[:, 1])
+
+
+def _paired_hm(a: pl.DataFrame, b: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) DS and SR [%] of ``a`` and of ``b`` on the routes both drove, in the same route order."""
+    joined = a.select("route_id", "ds", "success").join(b.select("route_id", "ds", "success"), on="route_id", suffix="_b")
+    pick = lambda sfx: np.stack([joined["ds" + sfx].to_numpy(), joined["success" + sfx].to_numpy().astype(float) * 100.0], axis=1)  # noqa: E731
+    return pick(""), pick("_b")
+
+
+def _paired_hm_diffs(a: pl.DataFrame, b: pl.DataFrame, rng: np.random.Generator) -> tuple[float, np.ndarray, int]:
+    """HM(DS, SR) of ``a`` minus that of ``b`` on their shared routes, and its (N_BOOT,) bootstrap with
+    the shared routes resampled jointly for both: ``(point, boots, n)``."""
+    x, y = _paired_hm(a, b)
+    if len(x) == 0:
+        return float("nan"), np.full(N_BOOT, np.nan), 0
+    point = float(harmonic_mean(*x.mean(0)) - harmonic_mean(*y.mean(0)))
+    boots = boot_means(np.concatenate([x, y], axis=1), rng)  # (B, 4)
+    return point, harmonic_mean(boots[:, 0], boots[:, 1]) - harmonic_mean(boots[:, 2], boots[:, 3]), len(x)
+
+
+def _paired_hm_diff(a: pl.DataFrame, b: pl.DataFrame, seed: int, key: str) -> Difference:
+    point, boots, n = _paired_hm_diffs(a, b, rng_for(seed, stream("hm-diff", key)))
+    return Difference.of(from_boot(point, boots, n))
+
+
+def _paired_hm_diff_mean(a: pl.DataFrame, b: pl.DataFrame, classes: list[str], seed: int) -> Difference:
+    """The difference of the per-class HM means: the mean over classes of the per-class differences."""
+    parts = [_paired_hm_diffs(a.filter(pl.col("ood_class") == c), b.filter(pl.col("ood_class") == c), rng_for(seed, stream("hm-diff-mean", c))) for c in classes]
+    parts = [p for p in parts if p[2] > 0]
+    if not parts:
+        return Difference.of(Estimate.missing())
+    point = float(np.mean([p[0] for p in parts]))
+    return Difference.of(from_boot(point, np.mean(np.stack([p[1] for p in parts]), axis=0), sum(p[2] for p in parts)))
 
 
 def _hm_base_gen_ds(base: pl.DataFrame, gen: pl.DataFrame, seed: int, key: str) -> Estimate:
@@ -516,16 +557,18 @@ def build_abilities(art: Artifacts, seed: int) -> ReportTable:
     def row(d: str) -> list:
         df = ids[d]
         per, mean = multi_ability_ci(df, abilities, seed, d)
-        return [DRIVERS[d], column_ci(df, "efficiency", seed), column_ci(df, "comfort", seed), *per, mean, df.height]
+        efficiency = column_ci(df, "efficiency", seed)
+        return [DRIVERS[d], efficiency, efficiency.n, column_ci(df, "comfort", seed), *per, mean, df.height]
 
-    columns = [Column("Method", "text"), Column("Efficiency [%]"), Column("Comfort [%]"),
+    columns = [Column("Method", "text"), Column("Efficiency [%]"), Column("n eff.", "int"), Column("Comfort [%]"),
                *[Column(a, group="Multi-ability SR [%]") for a in abilities], Column("Mean", group="Multi-ability SR [%]"), Column("n", "int")]
     return ReportTable(
         "abilities",
         "Efficiency, comfort and multi-ability success on id (paper Tab. 8)",
         "Efficiency: ego / background speed over 20 checkpoints [%]; comfort: share of comfortable 20-frame "
         "chunks [%]; multi-ability: success rate over the routes of each ability and their unweighted mean. "
-        "95 % bootstrap CIs over routes (the mean's stratified by ability); n = routes.",
+        "95 % bootstrap CIs over routes (the mean's stratified by ability); n = routes; n eff. = routes with "
+        "moving background traffic, the only ones whose efficiency is defined.",
         [Tabular(columns, _grouped(list(ids), row))],
         _missing_drivers_note(art, tuple(DRIVERS), "id"),
     )
@@ -552,15 +595,16 @@ def build_ood_scenarios(art: Artifacts, seed: int) -> ReportTable:
     gens = {d: split_routes(df, "generalization") for d, df in ood.items()}
     classes = _ordered_classes(c for df in gens.values() for c in df["ood_class"].to_list())
 
-    # (a) per class: DS on the generalization split, and the mean over classes
+    # (a) per class: HM(DS, SR) on the generalization split (the paper's per-class table), the mean
+    # over classes, and the paired difference of RoG-DAgger to the pre-trained student
     def class_cells(d: str) -> list:
         df = gens[d]
         per, boots = [], []
         for c in classes:
             part = df.filter(pl.col("ood_class") == c)
-            per.append(column_ci(part, "ds", seed))
+            per.append(_hm_ds_sr(part, seed, f"{d}/class/{c}"))
             if part.height:
-                boots.append(boot_means(part["ds"].to_numpy(), rng_for(seed, stream("class", d, c))))
+                boots.append(_hm_boots(part, rng_for(seed, stream("class", d, c))))
         mean = Estimate.missing()
         if boots:
             mean = from_boot(float(np.mean([e.mean for e in per if e.defined])), np.mean(np.stack(boots), axis=0), df.height)
@@ -569,9 +613,9 @@ def build_ood_scenarios(art: Artifacts, seed: int) -> ReportTable:
     class_rows = _grouped(list(gens), class_cells)
     if PRETRAINED in gens and FULL in gens:
         pre, full = gens[PRETRAINED], gens[FULL]
-        deltas = [paired_ci(full.filter(pl.col("ood_class") == c), pre.filter(pl.col("ood_class") == c), "ds", seed) for c in classes]
-        class_rows += [Section("Paired difference"), [f"Δ {DRIVERS[FULL]} − {DRIVERS[PRETRAINED]}", *deltas, None, paired_ci(full, pre, "ds", seed).n]]
-    class_columns = [Column("Method", "text"), *[Column(c, group="Gen. DS") for c in classes], Column("Mean", group="Gen. DS"), Column("n", "int")]
+        deltas = [_paired_hm_diff(full.filter(pl.col("ood_class") == c), pre.filter(pl.col("ood_class") == c), seed, f"class/{c}") for c in classes]
+        class_rows += [Section("Paired difference"), [f"Δ {DRIVERS[FULL]} − {DRIVERS[PRETRAINED]}", *deltas, _paired_hm_diff_mean(full, pre, classes, seed), len(_paired_hm(full, pre)[0])]]
+    class_columns = [Column("Method", "text"), *[Column(c, group="Gen. HM(DS, SR)") for c in classes], Column("Mean", group="Gen. HM(DS, SR)"), Column("n", "int")]
 
     # (b) per scenario: base DS of the scenario type, generalization DS of each shifted variant
     shown = [d for d in (PRETRAINED, FULL) if d in ood] or list(ood)[:2]
@@ -581,22 +625,26 @@ def build_ood_scenarios(art: Artifacts, seed: int) -> ReportTable:
     for c, s, v in keys:
         cells: list = [c, s, v]
         for d in shown:
-            base = column_ci(split_routes(ood[d], "base").filter(pl.col("scenario") == s), "ds", seed)
-            gen = column_ci(gens[d].filter((pl.col("scenario") == s) & (pl.col("variant") == v)), "ds", seed)
-            rel = 100.0 * (gen.mean - base.mean) / base.mean if base.defined and gen.defined and base.mean > 0 else None
-            cells += [base, gen, rel]
+            base_routes = split_routes(ood[d], "base").filter(pl.col("scenario") == s)
+            gen_routes = gens[d].filter((pl.col("scenario") == s) & (pl.col("variant") == v))
+            for metric in ("ds", "success"):
+                base, gen = column_ci(base_routes, metric, seed), column_ci(gen_routes, metric, seed)
+                rel = 100.0 * (gen.mean - base.mean) / base.mean if base.defined and gen.defined and base.mean > 0 else None
+                cells += [base, gen, rel]
         scenario_rows.append(cells)
     scenario_columns = [Column("Class", "text"), Column("Scenario", "text"), Column("Variant", "text")]
     for d in shown:
         name = DRIVERS[d]
-        scenario_columns += [Column("Base DS", group=name), Column("Gen. DS", group=name), Column("Rel. [%]", "signed", group=name)]
+        for metric in ("DS", "SR"):
+            scenario_columns += [Column(f"Base {metric}", group=name), Column(f"Gen. {metric}", group=name), Column(f"{metric} Rel. [%]", "signed", group=name)]
     return ReportTable(
         "ood_scenarios",
         "OOD results per scenario class and per scenario (paper Tab. 8–9, Fail2Drive appendix)",
-        "(a) driving score on the generalization split per OOD class (the variant's class), the unweighted "
-        "mean over classes, and the paired difference of RoG-DAgger to the pre-trained student. "
-        "(b) per scenario type and shifted variant: base DS (the type's base routes), generalization DS and "
-        "their relative change. 95 % bootstrap CIs over routes.",
+        "(a) harmonic mean of DS and SR on the generalization split per OOD class (the variant's class; "
+        "as the paper's per-class table), the unweighted mean over classes, and the paired difference of "
+        "RoG-DAgger to the pre-trained student (routes resampled jointly for both). (b) per scenario type "
+        "and shifted variant: base DS and SR (the type's base routes), generalization DS and SR and their "
+        "relative changes. 95 % bootstrap CIs over routes.",
         [Tabular(class_columns, class_rows, "(a) Per OOD class"), Tabular(scenario_columns, scenario_rows, "(b) Per scenario")],
         _missing_drivers_note(art, tuple(DRIVERS), "ood"),
     )

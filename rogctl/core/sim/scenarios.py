@@ -350,7 +350,7 @@ SCENARIO_TYPES: dict[str, ScenarioType] = {
         ScenarioType("hard_brake", "Emergency Brake", hard_brake, "the lead vehicle brakes at 6-8 m/s² at a random time"),
         ScenarioType("cut_in", "Emergency Brake", cut_in, "an aggressive vehicle cuts in close ahead"),
         ScenarioType("merge_slow_traffic", "Merging", merge_slow_traffic, "on-ramp merge into slow dense traffic"),
-        ScenarioType("junction_turn", "Merging", junction_turn, "unsignalized junction, priority traffic"),
+        ScenarioType("junction_turn", "Merging / Emergency Brake", junction_turn, "unsignalized junction, priority traffic"),
         ScenarioType("signalized_junction", "Traffic Sign", signalized_junction, "traffic lights and cross traffic"),
         ScenarioType("obstacle_in_lane", "Overtaking", obstacle_in_lane, "parked vehicle or box in the ego lane, bypass via next lane"),
         ScenarioType("crossing_object", "Emergency Brake", crossing_object, "a small slow pedestrian-like object crosses"),
