@@ -307,3 +307,32 @@ def test_rogctl_enters_highway_env_without_its_gym_envs_and_can_register_them():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
+
+
+def _drive_through(world, speed: float, frames: int) -> None:
+    """The ego follows its route at ``speed`` through the shared controller, braking for nothing."""
+    _drive_along(world, world.route.points, speed, frames)
+
+
+def test_a_fully_blocked_route_cannot_be_completed_without_hitting_the_wall():
+    world = build_scenario("obstacle_in_lane", 0, "blocked")
+    _drive_through(world, 10.0, 600)
+    crash = [e for e in world.events if e.type == "collision_static"]
+    assert crash, [e.type for e in world.events]  # a driver that ignores the wall is penalised ...
+    assert world.end_reason == "completed" and crash[0].frame < world.frame  # ... before it completes
+
+
+def test_a_crossing_object_meets_an_ego_at_the_limit_from_either_side():
+    from rogctl.core.sim.actors import CrossingObject
+
+    hits = {"near": 0, "far": 0}
+    for seed in range(8):
+        world = build_scenario("crossing_object", seed)
+        obj = next(o for o in world.road.objects if isinstance(o, CrossingObject))
+        side = "far" if obj.heading > 0 else "near"  # from −y it walks across lane 0 first
+        world.road.vehicles[:] = [world.ego]  # nothing else to stop for
+        _drive_through(world, 12.0, 260)
+        hits[side] += any(e.type == "collision_pedestrian" for e in world.events)
+    # a driver that does not brake meets the object whichever side it comes from (far: it was never
+    # there in time before its trigger grew with its walk)
+    assert hits["near"] >= 3 and hits["far"] >= 2, hits  # seeds 0-7: 5 of 5 near, 2 of 3 far

@@ -236,8 +236,12 @@ def obstacle_in_lane(seed: int, variant: Variant, meta: SceneMeta) -> World:
     b.traffic(("a", "b", other), 0.0, 600.0, spacing=(40.0, 70.0), speed=(10.0, 13.0), target_speed=12.0, lane_change=False)
     b.traffic(("a", "b", ego_lane), s_obs + 30.0, 600.0, spacing=(40.0, 60.0), speed=(10.0, 13.0), lane_change=False)
     legs = [RouteLeg(("a", "b", ego_lane), start, s_obs - 30.0), RouteLeg(("a", "b", other), s_obs - 12.0, s_obs + 12.0), RouteLeg(("a", "b", ego_lane), s_obs + 30.0, start + 260.0)]
-    if variant.obstacle == "wall":  # fully blocked: the route ends before the wall; stopping is the task
-        legs = [RouteLeg(("a", "b", ego_lane), start, s_obs - 8.0)]
+    if variant.obstacle == "wall":
+        # Fully blocked: the route ends just past the wall, so it cannot be completed without hitting
+        # it. Stopping in front of it is the task: the route then ends (time budget or agent blocked)
+        # with the RC of the stop and no penalty, while driving on costs the static-collision factor.
+        # (A route that ended before the wall was completed, unpenalised, by a driver that never braked.)
+        legs = [RouteLeg(("a", "b", ego_lane), start, s_obs + 5.0)]
     return b.build(legs, 10.0, meta)
 
 
@@ -252,7 +256,12 @@ def crossing_object(seed: int, variant: Variant, meta: SceneMeta) -> World:
     y0 = -lane.width_at(0) / 2 - 1.5 if from_left else 2 * variant.lane_width - lane.width_at(0) / 2 + 1.5
     heading = np.pi / 2 if from_left else -np.pi / 2
     speed = float(b.rng.uniform(*variant.crossing_speed))
-    b.crossing([s_cross, y0], heading, speed, trigger_m=float(b.rng.uniform(25.0, 35.0)), cross_m=2 * variant.lane_width + 3.0, size=variant.crossing_size)
+    # The trigger distance grows with the walk to the ego's lane (lane 1): from the far side the object
+    # needs about twice as long to get there, and with the near side's trigger it arrived after the ego.
+    to_ego_lane = abs(y0 - net.get_lane(("a", "b", 1)).position(s_cross, 0.0)[1])
+    near = lane.width_at(0) / 2 + 1.5  # the near side's walk
+    trigger = float(b.rng.uniform(25.0, 35.0)) * to_ego_lane / near
+    b.crossing([s_cross, y0], heading, speed, trigger_m=trigger, cross_m=2 * variant.lane_width + 3.0, size=variant.crossing_size)
     b.traffic(("a", "b", 0), s_cross + 40.0, 500.0, spacing=(40.0, 60.0), speed=(9.0, 11.0), lane_change=False)
     return b.build([RouteLeg(("a", "b", 1), start, start + 220.0)], 10.0, meta)
 
@@ -315,7 +324,9 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
             s_leg = at + 32.0
         elif kind == "crossing_object":
             y0 = -variant.lane_width / 2 - 1.5
-            b.crossing([at, y0], np.pi / 2, float(b.rng.uniform(*variant.crossing_speed)), trigger_m=float(b.rng.uniform(28.0, 38.0)), cross_m=3 * variant.lane_width + 3.0, size=variant.crossing_size)
+            # it walks across lane 0 to the ego's lane 1: trigger farther away in proportion (see crossing_object)
+            scale = (1.5 * variant.lane_width + 1.5) / (0.5 * variant.lane_width + 1.5)
+            b.crossing([at, y0], np.pi / 2, float(b.rng.uniform(*variant.crossing_speed)), trigger_m=float(b.rng.uniform(28.0, 38.0)) * scale, cross_m=3 * variant.lane_width + 3.0, size=variant.crossing_size)
         elif kind == "signal":
             lights = [TrafficLight(200 + 10 * k + i, ("a", "b", i), at, 0, net.get_lane(("a", "b", i)).position(at, 0.0), 0.0) for i in range(3)]
             b.signals.append(SignalController(lights, SignalTiming(green_s=10.0, amber_s=2.0, all_red_s=8.0, offset_s=float(b.rng.uniform(0.0, 30.0)))))
