@@ -204,3 +204,20 @@ def test_post_training_learns_from_every_route_and_pre_training_holds_one_out(tm
     assert scratch_steps == 5 and math.isfinite(scratch_val)
     held, held_val = steps("--init", str(init), "--val-fraction", "0.2")
     assert held == 5 and math.isfinite(held_val)
+
+
+def test_mix_says_when_the_pretraining_pool_cannot_fill_the_ratio(tmp_path, samples, capsys):
+    import json
+
+    from rogctl.cli import main
+
+    small = write_samples(tmp_path / "small_pretrain.parquet", samples_columns(n=10, seed=3))
+    out = tmp_path / "mixed.parquet"
+    try:
+        main(["mix", str(samples), "--pretrain", str(small), "--ratio", "3:1", "--out", str(out)])
+    except SystemExit as exc:
+        assert exc.code in (0, None)
+    printed = " ".join(capsys.readouterr().out.split())
+    assert "holds only 10 pre-training samples, 32 wanted: the mix is 96:10, not 3:1" in printed
+    mix_record = json.loads(pq.read_schema(out).metadata[b"rogctl.provenance"])["mix"]
+    assert mix_record["pretrain_wanted"] == 32 and mix_record["pretrain_used"] == 10

@@ -46,9 +46,14 @@ def mix_cmd(
     mixed = mix(post_df, pre_df, parsed, seed, tuple(phase) if phase else None)
     if mixed.height == 0:
         raise UserError(f"{post}: no samples left to mix (phases {phase or 'all'})")
-    write_samples(out, mixed, featurizer, command_line(), inputs, {"mix": {"ratio": ratio, "post_only": post_only, "phases": phase or [], "seed": seed}})
+    n_post, n_pre = int((mixed["source"] == "post").sum()), int((mixed["source"] == "pretrain").sum())
+    wanted = int(round(n_post * parsed[1] / parsed[0])) if pre_df is not None else 0
+    write_samples(out, mixed, featurizer, command_line(), inputs,
+                  {"mix": {"ratio": ratio, "post_only": post_only, "phases": phase or [], "seed": seed, "pretrain_wanted": wanted, "pretrain_used": n_pre}})
     counts = mixed.group_by("source").len().sort("source")
     console.print("mixed " + ", ".join(f"{s}: {n}" for s, n in counts.iter_rows()) + f" · wrote {out}")
+    if n_pre < wanted:  # the pool ran out: every one of its samples is in, and the ratio is not what was asked
+        console.print(f"[yellow]warning:[/] {pretrain} holds only {n_pre} pre-training samples, {wanted} wanted: the mix is {n_post}:{n_pre}, not {ratio}")
 
 
 def register(app: typer.Typer) -> None:
