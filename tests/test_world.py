@@ -336,3 +336,23 @@ def test_a_crossing_object_meets_an_ego_at_the_limit_from_either_side():
     # a driver that does not brake meets the object whichever side it comes from (far: it was never
     # there in time before its trigger grew with its walk)
     assert hits["near"] >= 3 and hits["far"] >= 2, hits  # seeds 0-7: 5 of 5 near, 2 of 3 far
+
+
+@pytest.mark.parametrize("scenario", ["merge_slow_traffic", "long_route"])
+def test_traffic_streams_never_spawn_cars_into_each_other(scenario):
+    # Two streams drawn independently (the merge's lane seam, the long route's slow traffic and its
+    # faster background on the same lane) put cars on top of or right behind each other, and
+    # highway-env leaves such pairs crashed for good.
+    from rogctl.core.geometry import boxes_overlap
+    from rogctl.core.sim.actors import NpcVehicle
+
+    seeds = range(6) if scenario == "merge_slow_traffic" else range(200000, 200003)
+    for seed in seeds:
+        world = build_scenario(scenario, seed)
+        boxes = world.actors().boxes
+        overlap = boxes_overlap(boxes[:, None], boxes[None])
+        np.fill_diagonal(overlap, False)
+        assert not overlap.any(), seed
+        for _ in range(40):  # 2 s, the ego standing
+            world.step(np.array([0.0, 1.0, 0.0]))
+        assert not [v for v in world.road.vehicles if isinstance(v, NpcVehicle) and v.crashed], seed

@@ -87,12 +87,32 @@ class SceneBuilder:
         return v
 
     def traffic(self, lane_index, s_from: float, s_to: float, spacing: tuple[float, float], speed: tuple[float, float], **kwargs) -> list[NpcVehicle]:
-        """A stream of vehicles along a lane with random gaps (scaled down by the variant's density)."""
+        """A stream of vehicles along a lane with random gaps (scaled down by the variant's density).
+
+        A slot too close to a vehicle already on the road (another stream's, across a lane seam or on
+        the same lane) is left empty (:meth:`_room_for`): two streams drawn independently would
+        otherwise spawn cars into each other, and highway-env leaves such pairs crashed for good."""
         out, s = [], s_from + self.rng.uniform(0.0, spacing[1])
+        lane = self.network.get_lane(lane_index)
         while s < s_to:
-            out.append(self.vehicle(lane_index, s, float(self.rng.uniform(*speed)), **kwargs))
+            v = float(self.rng.uniform(*speed))  # drawn either way: the scene's other draws stay the same
+            if self._room_for(lane.position(s, 0.0), lane.heading_at(s), v):
+                out.append(self.vehicle(lane_index, s, v, **kwargs))
             s += float(self.rng.uniform(*spacing)) / self.variant.density
         return out
+
+    def _room_for(self, xy: np.ndarray, heading: float, speed: float, length: float = 5.0, gap_m: float = 1.0, decel: float = 4.0) -> bool:
+        """Whether a vehicle at ``xy`` heading ``heading`` at ``speed`` keeps ``gap_m`` plus the distance
+        that closes their speed difference at ``decel`` [m/s²] from every vehicle in its way (less than
+        half a lane sideways): bumper to bumper, as IDM needs to brake in time."""
+        for other in self.road.vehicles:
+            d = other.position - xy
+            if abs(-np.sin(heading) * d[0] + np.cos(heading) * d[1]) > 2.0:  # beside it, on another lane
+                continue
+            need = (length + other.LENGTH) / 2 + gap_m + (speed - other.speed) ** 2 / (2 * decel)
+            if np.hypot(*d) < need:
+                return False
+        return True
 
     def static(self, lane_index, s: float, lateral: float = 0.0, length: float = 4.5, width: float = 2.0, label: str = "obstacle", heading_offset: float = 0.0) -> StaticObject:
         lane = self.network.get_lane(lane_index)
