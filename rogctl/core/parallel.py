@@ -175,14 +175,22 @@ def _new_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel queued work and end the workers now, without waiting for their routes."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
+    """Cancel queued work and end the workers now, without waiting for their routes.
+
+    The workers are read after the shutdown from the executor's own table (which ``shutdown`` drops
+    from the executor but its manager thread still fills: it may have been starting one), and a worker
+    that outlives SIGTERM by 5 s (a loaded machine, a worker still importing) gets SIGKILL."""
+    table = getattr(pool, "_processes", None) or {}
     pool.shutdown(wait=False, cancel_futures=True)
+    processes = list(table.copy().values())  # copy(): one step under the GIL, while the manager thread may write
     for process in processes:
         if process.is_alive():
             process.terminate()
     for process in processes:
         process.join(timeout=5)
+        if process.is_alive():
+            process.kill()
+            process.join(timeout=5)
 
 
 def _run_pool(task, items, key, on_result, workers: int, pool: ProcessPoolExecutor) -> list[TaskFailure]:
