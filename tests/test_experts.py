@@ -279,3 +279,20 @@ def test_lane_validity_rejects_shifts_off_the_road():
     right = lane_valid(world, plan.route_i0, local_shift(plan.path, weights, offsets, -1.0), weights, expert.rog_config)
     np.testing.assert_array_equal(left, offsets <= 2.2 + 1e-9)
     assert right.all()
+
+
+def test_the_responsible_actor_is_validated_against_even_when_it_follows():
+    # near a lane change PDM-Collision may stop for a follower; the followers RoG otherwise leaves out
+    # of its collision-free test must not include that one
+    from dataclasses import replace
+
+    world = angled_obstacle_world()
+    expert = RogExpert()
+    expert.reset(world)
+    plan = expert.plan(world)
+    o = plan.actor_index
+    assert o >= 0
+    trailing = np.ones(len(plan.actors), dtype=bool)  # every actor a follower, the responsible one too
+    plan.where = replace(plan.where, trailing=trailing)
+    kept = expert.predicted_actors(plan)
+    assert list(kept.ids) == [plan.actors.ids[o]]

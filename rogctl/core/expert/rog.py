@@ -260,9 +260,12 @@ class RogExpert(PDMLiteExpert):
     # --- Alg. 2 ----------------------------------------------------------------------------------------
     def predicted_actors(self, plan: NominalPlan) -> ActorRollout:
         """The actor forecast candidates are validated against: every considered actor (followers on the
-        route aside, see :class:`RogConfig`) over the plan horizon."""
+        route aside, see :class:`RogConfig`, unless it is the responsible actor — near a lane change a
+        follower can be PDM-Collision's hazard, and Alg. 2 validates against it) over the plan horizon."""
         rc = self.rog_config
         keep = ~plan.where.trailing if rc.ignore_trailing else np.ones(len(plan.actors), dtype=bool)
+        if plan.actor_index >= 0:
+            keep[plan.actor_index] = True
         H = self.config.plan_horizon
         return rollout_from_states(plan.actors.select(keep), plan.states[keep, :H], rc.validate_inflated_actors, plan.near_lane_change, self.config.inflation)
 
