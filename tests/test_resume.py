@@ -104,9 +104,9 @@ def test_ctrl_c_stops_a_pool_run_and_a_rerun_finishes_it(tmp_path):
     assert_same_artifact(out, reference)
 
 
-@pytest.mark.e2e
-def test_raising_route_is_named_the_others_kept_and_a_rerun_retries_only_it(uninterrupted, routes_run, tmp_path, monkeypatch, capsys):
-    out = tmp_path / "eval.parquet"
+def run_with_the_first_route_failing(out: Path, monkeypatch) -> int:
+    """``rogctl evaluate`` (pdm_lite) into ``out`` with ROUTE_IDS[0] raising: ROUTE_IDS[1] ends done.
+    Returns the exit code; evaluate_route is the working one again afterwards."""
     counting = evaluate_module.evaluate_route
 
     def broken(spec, *args, **kwargs):
@@ -115,12 +115,19 @@ def test_raising_route_is_named_the_others_kept_and_a_rerun_retries_only_it(unin
         return counting(spec, *args, **kwargs)
 
     monkeypatch.setattr(evaluate_module, "evaluate_route", broken)
-    assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 1
+    code = run_cli([*EVALUATE, "--workers", 1, "--out", out])
+    monkeypatch.setattr(evaluate_module, "evaluate_route", counting)
+    return code
+
+
+@pytest.mark.e2e
+def test_raising_route_is_named_the_others_kept_and_a_rerun_retries_only_it(uninterrupted, routes_run, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "eval.parquet"
+    assert run_with_the_first_route_failing(out, monkeypatch) == 1
     err = capsys.readouterr().err
     assert "1 route(s) failed" in err and ROUTE_IDS[0] in err and "RuntimeError: simulator exploded" in err
     assert not out.exists() and ShardStore(out).done_routes() == {ROUTE_IDS[1]}
 
-    monkeypatch.setattr(evaluate_module, "evaluate_route", counting)
     routes_run.clear()
     assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 0
     assert routes_run == [ROUTE_IDS[0]]
@@ -130,16 +137,7 @@ def test_raising_route_is_named_the_others_kept_and_a_rerun_retries_only_it(unin
 @pytest.mark.e2e
 def test_a_rerun_with_other_options_refuses_the_first_runs_shards(uninterrupted, routes_run, tmp_path, monkeypatch, capsys):
     out = tmp_path / "eval.parquet"
-    counting = evaluate_module.evaluate_route
-
-    def broken(spec, *args, **kwargs):
-        if spec.route_id == ROUTE_IDS[0]:
-            raise RuntimeError("simulator exploded")
-        return counting(spec, *args, **kwargs)
-
-    monkeypatch.setattr(evaluate_module, "evaluate_route", broken)
-    assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 1  # pdm_lite: route 1 done, route 0 failed
-    monkeypatch.setattr(evaluate_module, "evaluate_route", counting)
+    assert run_with_the_first_route_failing(out, monkeypatch) == 1  # pdm_lite: route 1 done, route 0 failed
     capsys.readouterr()
     routes_run.clear()
 

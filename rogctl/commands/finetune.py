@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
@@ -52,7 +53,7 @@ def finetune(
             result = run_finetune(cfg, progress=lambda step, loss: bar.update(task, completed=step, loss=f"{loss:.3f}"), on_start=lambda total: bar.update(task, total=total))
         except FinetuneError as exc:
             raise UserError(str(exc)) from None
-    validation = "no validation split" if result.final_val_loss != result.final_val_loss else f"final validation L1 {result.final_val_loss:.3f} m"
+    validation = "no validation split" if math.isnan(result.final_val_loss) else f"final validation L1 {result.final_val_loss:.3f} m"
     console.print(f"{result.steps} steps, {result.epochs} epochs, {validation} · wrote {result.checkpoint} and {result.log_path}")
 
 

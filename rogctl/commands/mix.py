@@ -20,7 +20,7 @@ def mix_cmd(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Mix post and pre-training data; the `source` column says where each row came from."""
-    from rogctl.core.mix import mix, parse_ratio
+    from rogctl.core.mix import mix, parse_ratio, pretrain_wanted
     from rogctl.core.samples_io import read_samples, write_samples
 
     try:
@@ -47,7 +47,7 @@ def mix_cmd(
     if mixed.height == 0:
         raise UserError(f"{post}: no samples left to mix (phases {phase or 'all'})")
     n_post, n_pre = int((mixed["source"] == "post").sum()), int((mixed["source"] == "pretrain").sum())
-    wanted = int(round(n_post * parsed[1] / parsed[0])) if pre_df is not None else 0
+    wanted = pretrain_wanted(n_post, parsed) if pre_df is not None else 0
     write_samples(out, mixed, featurizer, command_line(), inputs,
                   {"mix": {"ratio": ratio, "post_only": post_only, "phases": phase or [], "seed": seed, "pretrain_wanted": wanted, "pretrain_used": n_pre}})
     counts = mixed.group_by("source").len().sort("source")

@@ -244,6 +244,13 @@ def _provenance_json(provenance: Mapping[str, Any]) -> str:
     return json.dumps(provenance, sort_keys=True, separators=(",", ":"), default=str, allow_nan=True)
 
 
+def _write_json(path: Path, record: Mapping[str, Any]) -> None:
+    """Write ``record`` to ``path`` atomically (``PATH.tmp``, then ``os.replace``)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(_provenance_json(record))
+    os.replace(tmp, path)
+
+
 # ------------------------------------------------------------------------------------------------------
 # write / read
 # ------------------------------------------------------------------------------------------------------
@@ -495,9 +502,7 @@ class ShardStore:
                 "rerun with that run's options to resume it, or pass --force to discard them",
             )
         self.parts_dir.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(_provenance_json(run))
-        os.replace(tmp, path)
+        _write_json(path, run)
 
     def write_route(
         self,
@@ -518,9 +523,7 @@ class ShardStore:
         shard_provenance = dict(provenance or {}) | {"route_id": route_id}
         for table_name, (rows, schema_name) in tables.items():
             write_table(self.shard_path(route_id, table_name), rows, schema_name, shard_provenance)
-        tmp = marker.with_suffix(marker.suffix + ".tmp")
-        tmp.write_text(_provenance_json(extra | {"route_id": route_id, "tables": sorted(tables)}))
-        os.replace(tmp, marker)
+        _write_json(marker, extra | {"route_id": route_id, "tables": sorted(tables)})
 
     def assemble(
         self,

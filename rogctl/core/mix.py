@@ -17,6 +17,11 @@ def parse_ratio(text: str) -> tuple[int, int]:
     return post, pre
 
 
+def pretrain_wanted(n_post: int, ratio: tuple[int, int]) -> int:
+    """Pre-training samples the ratio asks for beside ``n_post`` post-training samples: round(n_post · pre / post)."""
+    return int(round(n_post * ratio[1] / ratio[0]))
+
+
 def mix(post: pl.DataFrame, pretrain: pl.DataFrame | None, ratio: tuple[int, int], seed: int, phases: tuple[str, ...] | None = None) -> pl.DataFrame:
     """All (selected-phase) post samples plus ``len(post) · pre / post`` pre-training samples drawn
     without replacement (all of them, if fewer) with ``np.random.default_rng(seed)``. ``source``
@@ -26,8 +31,7 @@ def mix(post: pl.DataFrame, pretrain: pl.DataFrame | None, ratio: tuple[int, int
     post = post.with_columns(pl.lit("post").alias("source"))
     if pretrain is None:
         return post
-    want = int(round(post.height * ratio[1] / ratio[0]))
-    n = min(want, pretrain.height)
+    n = min(pretrain_wanted(post.height, ratio), pretrain.height)
     rng = np.random.default_rng(seed)
     rows = np.sort(rng.choice(pretrain.height, size=n, replace=False)) if n else np.zeros(0, dtype=np.int64)
     picked = pretrain[rows.tolist()].with_columns(pl.lit("pretrain").alias("source"))

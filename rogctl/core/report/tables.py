@@ -174,27 +174,30 @@ def split_routes(df: pl.DataFrame | None, split: str) -> pl.DataFrame | None:
     return None if df is None else df.filter(pl.col("split") == split)
 
 
+def _ds_sr(df: pl.DataFrame, suffix: str = "") -> np.ndarray:
+    """(N, 2) per-route DS and success [%] (columns ``ds``/``success`` + ``suffix``)."""
+    return np.stack([df["ds" + suffix].to_numpy(), df["success" + suffix].to_numpy().astype(float) * 100.0], axis=1)
+
+
 def _hm_ds_sr(df: pl.DataFrame, seed: int, key: str) -> Estimate:
     """Harmonic mean of a split's DS and SR (the paper's HM), routes resampled jointly."""
-    values = np.stack([df["ds"].to_numpy(), df["success"].to_numpy().astype(float) * 100.0], axis=1)
-    if len(values) == 0:
+    if df.height == 0:
         return Estimate.missing()
-    boots = boot_means(values, rng_for(seed, stream("hm", key)))
+    values = _ds_sr(df)
     point = harmonic_mean(values[:, 0].mean(), values[:, 1].mean())
-    return from_boot(float(point), harmonic_mean(boots[:, 0], boots[:, 1]), len(values))
+    return from_boot(float(point), _hm_boots(df, rng_for(seed, stream("hm", key))), len(values))
 
 
 def _hm_boots(df: pl.DataFrame, rng: np.random.Generator) -> np.ndarray:
     """(N_BOOT,) bootstrap harmonic means of a route set's DS and SR (routes resampled jointly)."""
-    boots = boot_means(np.stack([df["ds"].to_numpy(), df["success"].to_numpy().astype(float) * 100.0], axis=1), rng)
+    boots = boot_means(_ds_sr(df), rng)
     return harmonic_mean(boots[:, 0], boots[:, 1])
 
 
 def _paired_hm(a: pl.DataFrame, b: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """(N, 2) DS and SR [%] of ``a`` and of ``b`` on the routes both drove, in the same route order."""
     joined = a.select("route_id", "ds", "success").join(b.select("route_id", "ds", "success"), on="route_id", suffix="_b")
-    pick = lambda sfx: np.stack([joined["ds" + sfx].to_numpy(), joined["success" + sfx].to_numpy().astype(float) * 100.0], axis=1)  # noqa: E731
-    return pick(""), pick("_b")
+    return _ds_sr(joined), _ds_sr(joined, "_b")
 
 
 def _paired_hm_diffs(a: pl.DataFrame, b: pl.DataFrame, rng: np.random.Generator) -> tuple[float, np.ndarray, int]:

@@ -265,6 +265,17 @@ def obstacle_in_lane(seed: int, variant: Variant, meta: SceneMeta) -> World:
     return b.build(legs, 10.0, meta)
 
 
+CROSSING_START_M = 1.5  # a crossing object starts this far beside the road's edge [m]
+
+
+def crossing_trigger_m(near_trigger_m: float, walk_m: float, lane_width: float) -> float:
+    """How close the ego comes before a crossing object starts: ``near_trigger_m`` for an object that
+    walks to the ego's lane from the curb beside it (half a lane), farther in proportion to a longer
+    ``walk_m`` [m] to the ego's lane centre — from the far side the object needs about twice as long, and
+    with the near side's trigger it arrived after the ego."""
+    return near_trigger_m * walk_m / (0.5 * lane_width + CROSSING_START_M)
+
+
 def crossing_object(seed: int, variant: Variant, meta: SceneMeta) -> World:
     """A small slow pedestrian-like object crosses the road in front of the ego."""
     net, junction = networks.straight_road(2, 600.0, variant.lane_width, URBAN_LIMIT)
@@ -273,14 +284,11 @@ def crossing_object(seed: int, variant: Variant, meta: SceneMeta) -> World:
     s_cross = start + float(b.rng.uniform(60.0, 110.0))
     from_left = b.rng.random() < 0.5
     lane = net.get_lane(("a", "b", 0))
-    y0 = -lane.width_at(0) / 2 - 1.5 if from_left else 2 * variant.lane_width - lane.width_at(0) / 2 + 1.5
+    y0 = -lane.width_at(0) / 2 - CROSSING_START_M if from_left else 2 * variant.lane_width - lane.width_at(0) / 2 + CROSSING_START_M
     heading = np.pi / 2 if from_left else -np.pi / 2
     speed = float(b.rng.uniform(*variant.crossing_speed))
-    # The trigger distance grows with the walk to the ego's lane (lane 1): from the far side the object
-    # needs about twice as long to get there, and with the near side's trigger it arrived after the ego.
     to_ego_lane = abs(y0 - net.get_lane(("a", "b", 1)).position(s_cross, 0.0)[1])
-    near = lane.width_at(0) / 2 + 1.5  # the near side's walk
-    trigger = float(b.rng.uniform(25.0, 35.0)) * to_ego_lane / near
+    trigger = crossing_trigger_m(float(b.rng.uniform(25.0, 35.0)), to_ego_lane, variant.lane_width)
     b.crossing([s_cross, y0], heading, speed, trigger_m=trigger, cross_m=2 * variant.lane_width + 3.0, size=variant.crossing_size)
     b.traffic(("a", "b", 0), s_cross + 40.0, 500.0, spacing=(40.0, 60.0), speed=(9.0, 11.0), lane_change=False)
     return b.build([RouteLeg(("a", "b", 1), start, start + 220.0)], 10.0, meta)
@@ -343,10 +351,10 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
             legs += [RouteLeg(("a", "b", ego_lane), s_leg, at - 35.0), RouteLeg(("a", "b", 0), at - 15.0, at + 12.0)]
             s_leg = at + 32.0
         elif kind == "crossing_object":
-            y0 = -variant.lane_width / 2 - 1.5
-            # it walks across lane 0 to the ego's lane 1: trigger farther away in proportion (see crossing_object)
-            scale = (1.5 * variant.lane_width + 1.5) / (0.5 * variant.lane_width + 1.5)
-            b.crossing([at, y0], np.pi / 2, float(b.rng.uniform(*variant.crossing_speed)), trigger_m=float(b.rng.uniform(28.0, 38.0)) * scale, cross_m=3 * variant.lane_width + 3.0, size=variant.crossing_size)
+            y0 = -variant.lane_width / 2 - CROSSING_START_M
+            speed = float(b.rng.uniform(*variant.crossing_speed))
+            trigger = crossing_trigger_m(float(b.rng.uniform(28.0, 38.0)), 1.5 * variant.lane_width + CROSSING_START_M, variant.lane_width)  # across lane 0 to lane 1
+            b.crossing([at, y0], np.pi / 2, speed, trigger_m=trigger, cross_m=3 * variant.lane_width + 3.0, size=variant.crossing_size)
         elif kind == "signal":
             lights = [TrafficLight(200 + 10 * k + i, ("a", "b", i), at, 0, net.get_lane(("a", "b", i)).position(at, 0.0), 0.0) for i in range(3)]
             b.signals.append(SignalController(lights, SignalTiming(green_s=10.0, amber_s=2.0, all_red_s=8.0, offset_s=float(b.rng.uniform(0.0, 30.0)))))

@@ -293,9 +293,8 @@ class World:
         if outside:
             self.outside_m += step_m
             self._outside_run_m = (self._outside_run_m or 0.0) + step_m
-        elif self._outside_run_m is not None:
-            events.append(InfractionEvent(self._outside_from, "outside_lanes", -1, self._outside_run_m))
-            self._outside_run_m = None
+        else:
+            self._close_excursion(events)
         # 4. Background traffic speed (efficiency, min speed) and the log.
         # Background speed: moving vehicles near the ego (queued, stopped vehicles would make the
         # efficiency ratio explode; a chunk with no moving traffic is skipped instead).
@@ -321,10 +320,14 @@ class World:
             self._end("route_timeout", events)
         return events
 
-    def _end(self, reason: str, events: list[InfractionEvent]) -> None:
+    def _close_excursion(self, events: list[InfractionEvent]) -> None:
+        """Log the open outside-lanes excursion, if any: its length, at the frame it began."""
         if self._outside_run_m is not None:
             events.append(InfractionEvent(self._outside_from, "outside_lanes", -1, self._outside_run_m))
             self._outside_run_m = None
+
+    def _end(self, reason: str, events: list[InfractionEvent]) -> None:
+        self._close_excursion(events)
         self.end_reason = reason
 
     def _on_route_road(self, xy: np.ndarray, yaw: float) -> bool:
