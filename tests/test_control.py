@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rogctl.core.control import DrivingController, LateralController, PIDState, pid_step
+from rogctl.core.control import DrivingController, LateralController, PIDState, pid_step, pid_update
 from rogctl.core.geometry import project_on_path, resample_path
 from rogctl.core.kinematics import ego_step
 
@@ -62,21 +62,23 @@ def test_lateral_batch_matches_singles():
         assert steer[i] == pytest.approx(s1[0])
 
 
-def test_pid_on_float_rows_equals_the_batch():
-    """pid_step is plain arithmetic: a row of Python floats steps exactly like its batch row."""
+def test_pid_update_of_one_window_equals_its_batch_row():
+    """The compiled one-controller PID steps a window exactly like its row of the batch."""
     rng = np.random.default_rng(2)
     state = PIDState.zeros(3, 6)
-    rows = [state.row(i) for i in range(3)]
+    windows, totals, count = [np.zeros(6) for _ in range(3)], [0.0] * 3, 0
     for e in rng.normal(0.0, 1.0, (10, 3)):
         out, state = pid_step(e, state, 1.0, 0.5, 2.0)
         for i in range(3):
-            out_i, rows[i] = pid_step(float(e[i]), rows[i], 1.0, 0.5, 2.0)
-            assert out_i == out[i]
-    np.testing.assert_array_equal(state.window, np.array([r.errors for r in rows]))
+            out_i, totals[i], count_i = pid_update(windows[i], totals[i], count, float(e[i]), 1.0, 0.5, 2.0)
+            assert out_i == out[i] and totals[i] == state.total[i]
+        count = count_i
+    np.testing.assert_array_equal(state.window, np.array(windows))
+    assert state.count == count == 6
 
 
 def test_hinted_lateral_step_equals_the_whole_path_search():
-    """The rollout's step (search hint, window, advance) steers exactly like the sim's call."""
+    """The rollout's search (around the last projection) steers exactly like the sim's whole-path one."""
     from rogctl.core.geometry import PathTable
     from rogctl.core.kinematics import ego_step
 
@@ -85,15 +87,11 @@ def test_hinted_lateral_step_equals_the_whole_path_search():
     lat = LateralController()
     ego = np.array([[0.0, 0.8, 0.1, 12.0]])
     s_sim, s_roll = lat.initial_state(1), lat.initial_state(1)
-    table = PathTable(path[None], pad=8, reach_m=lat.max_lookahead_m + 1.0)
-    window = np.arange(-2, 3)
-    hint = table.nearest_vertex_row(ego[0, 0] + 1j * ego[0, 1])
+    table = PathTable(path[None])
+    hint = table.nearest_vertex_segment(ego[0, 0] + 1j * ego[0, 1])
     for _ in range(60):
         steer, s_sim = lat(ego, path[None], s_sim)
         u = np.array([[0.3, 0.0, steer[0]]])
-        nxt = ego_step(ego, u)
-        advance = np.hypot(*(nxt[0, :2] - ego[0, :2]))  # about the distance the ego moves
-        xy = ego[:, 0] + 1j * ego[:, 1]
-        steer_r, s_roll, hint = lat.step(table, xy, ego[:, 2], np.array([[lat.lookahead_m(ego[0, 3]), advance]]), s_roll, hint, window)
+        steer_r, s_roll, hint = lat.step(table, ego[:, :2], ego[:, 2], ego[:, 3], s_roll, hint)
         assert steer_r[0] == steer[0]
-        ego = nxt
+        ego = ego_step(ego, u)

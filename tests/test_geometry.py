@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from rogctl.core.geometry import (
     PathTable,
     arc_length,
+    segment_at,
     as_complex,
     box_corners,
     boxes_overlap,
@@ -164,17 +165,16 @@ def test_route_index_of_a_number_equals_the_array_lookup(s):
 
 
 def test_windowed_search_follows_the_global_one():
-    """A point walking along each path: the hinted, sliding-window search equals the global search."""
+    """A point walking along each path: the hinted, sliding search equals the global search."""
     rng = np.random.default_rng(5)
     paths = wiggly_paths(rng, 12, points=400)
-    table = PathTable(paths, pad=8)
-    window = np.arange(-2, 3)
+    table = PathTable(paths)
     _, hint = table.project(as_complex(paths[:, 5]))
     for k in range(10, 390, 7):  # jumps of 7 points: the window has to slide
         z = as_complex(paths[:, k] + rng.normal(0.0, 0.8, (12, 2)))
-        s_glob, row_glob = table.project(z)
-        s_win, hint = table.project(z, hint, window)
-        np.testing.assert_array_equal(hint, row_glob)
+        s_glob, seg_glob = table.project(z)
+        s_win, hint = table.project(z, hint)
+        np.testing.assert_array_equal(hint, seg_glob)
         np.testing.assert_array_equal(s_win, s_glob)
 
 
@@ -198,43 +198,34 @@ def test_path_table_queries_share_paths():
     np.testing.assert_array_equal(shared.point_at(s), own.point_at(s))
 
 
-def test_a_table_for_other_rows_shares_its_tables_and_answers_like_a_new_one():
-    """``for_rows``: the same paths queried on other rows, with nothing tabulated twice."""
+def test_a_table_for_other_rows_answers_like_a_new_one():
+    """``for_rows``: the same paths queried on other rows."""
     rng = np.random.default_rng(9)
     paths = wiggly_paths(rng, 3)
-    base = PathTable(paths, pad=8, reach_m=20.0)
-    base.project(as_complex(paths[:, 50]))  # the base builds its search tables first
+    base = PathTable(paths)
     rows = np.array([2, 0, 0, 1])
-    other, fresh = base.for_rows(rows), PathTable(paths, rows=rows, pad=8, reach_m=20.0)
+    other, fresh = base.for_rows(rows), PathTable(paths, rows=rows)
     z = as_complex(paths[rows, 150] + rng.normal(0.0, 0.5, (4, 2)))
     s = np.array([3.0, -5.0, 7.5, 45.0])  # before a start and past an end too
-    for got, want in [(other.project(z), fresh.project(z)), ((other.rows_at(s), other.point_at(s)), (fresh.rows_at(s), fresh.point_at(s)))]:
+    for got, want in [(other.project(z), fresh.project(z)), ((other.point_at(s),), (fresh.point_at(s),))]:
         for g, w in zip(got, want):
             np.testing.assert_array_equal(g, w)
-    assert other._tables is base._tables and set(base._tables) >= {"_search", "_arc_tables"}
     np.testing.assert_array_equal(base.rows, np.arange(3))  # the base keeps its own queries
 
 
-@pytest.mark.parametrize("pad", [2, 8])
-def test_global_search_columns_of_a_windowed_table_are_the_plain_ones(pad):
-    paths = wiggly_paths(np.random.default_rng(10), 2, points=50)
-    for plain, view in zip(PathTable(paths)._segments, PathTable(paths, pad=pad)._segments):
-        np.testing.assert_array_equal(plain, view)
-
-
 @settings(max_examples=60, deadline=None)
-@given(st.integers(1, 4), st.integers(2, 20), st.integers(1, 9), st.floats(0.5, 30.0), st.integers(0, 2**32 - 1))
-def test_arc_length_lookups_on_padded_knots(G, P, pad, reach, seed):
-    """Every arc length within ``reach_m`` of a path's ends lands on the segment holding it — before the
-    start and past the end, on the end segment extended straight —, whatever the query's path."""
+@given(st.integers(1, 4), st.integers(2, 20), st.floats(0.5, 30.0), st.integers(0, 2**32 - 1))
+def test_arc_length_lookups_land_on_the_segment_holding_them(G, P, reach, seed):
+    """Every arc length lands on the segment holding it — before the start and past the end, on the end
+    segment extended straight —, whatever the query's path."""
     rng = np.random.default_rng(seed)
     paths = wiggly_paths(rng, G, points=P, spacing=1.0)
     rows = rng.integers(0, G, 16)
-    table = PathTable(paths, rows=rows, pad=pad, reach_m=reach)
+    table = PathTable(paths, rows=rows)
     cum = arc_length(paths)
     s = rng.uniform(-reach, cum[rows, -1] + reach)
     j = np.clip(np.array([np.searchsorted(cum[r], v, side="right") - 1 for r, v in zip(rows, s)]), 0, P - 2)
-    np.testing.assert_array_equal(table.segment_index(table.rows_at(s)), j)
+    np.testing.assert_array_equal([segment_at(cum[r], v) for r, v in zip(rows, s)], j)
     a, b = paths[rows, j], paths[rows, j + 1]
     u = ((s - cum[rows, j]) / (cum[rows, j + 1] - cum[rows, j]))[:, None]
     np.testing.assert_allclose(table.point_at(s), as_complex(a + u * (b - a)), atol=1e-9)
@@ -248,26 +239,25 @@ def test_polyline_functions_keep_batch_shape(batch):
     assert interpolate_path(paths, np.ones((batch, 3))).shape == (batch, 3, 2)
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.integers(1, 4), st.integers(2, 30), st.integers(1, 8), st.integers(0, 2**32 - 1))
-def test_padded_search_tables_are_the_segment_columns_with_their_ends_repeated(G, P, pad, seed):
-    """The windowed search's flat tables hold, path by path, the same numbers as the global search's
-    columns (the complex products are done part by part in both), the end segments copied into the pads
-    and nothing that can win a search before a path's start. Zero-length segments never win either."""
+@settings(max_examples=80, deadline=None)
+@given(st.integers(2, 30), st.integers(0, 2**32 - 1))
+def test_global_search_is_the_brute_force_closest_segment(P, seed):
+    """The whole-path search returns the closest segment by brute force — ties to the earlier one, never
+    a zero-length segment — and the arc length of the foot point on it."""
     rng = np.random.default_rng(seed)
-    paths = np.cumsum(rng.normal(0.0, 1.0, (G, P, 2)), axis=1)
-    paths[:, rng.integers(0, P)] = paths[:, max(0, rng.integers(0, P) - 1)]  # a repeated point somewhere
-    table = PathTable(paths, pad=pad)
-    plain = table._segments
-    for k, (flat, column) in enumerate(zip(table._search, plain)):
-        padded = flat.reshape(G, P - 1 + 2 * pad)
-        np.testing.assert_array_equal(padded[:, pad:-pad], column)
-        np.testing.assert_array_equal(padded[:, -pad:], np.repeat(column[:, -1:], pad, axis=1))
-        np.testing.assert_array_equal(padded[:, :pad], np.full((G, pad), PathTable._FAR) if k == 0 else np.repeat(column[:, :1], pad, axis=1))
-    a, ab, f, s0_length = plain
-    np.testing.assert_array_equal(a, np.where(table.len2 > 0.0, table.points[:, :-1], PathTable._FAR))
-    np.testing.assert_array_equal(f, ab.conj() * (1.0 / np.maximum(table.len2, 1e-12)))  # numpy's complex product
-    np.testing.assert_array_equal(s0_length, table.cum[:, :-1] + 1j * np.diff(table.cum, axis=1))
-    c0, c1 = (x.reshape(G, -1)[:, pad:-pad] for x in table._arc_tables[:2])
-    np.testing.assert_array_equal(c1, table.ab * (1.0 / np.maximum(np.diff(table.cum, axis=1), 1e-9)))
-    np.testing.assert_array_equal(c0, table.points[:, :-1] - table.cum[:, :-1] * c1)
+    path = np.cumsum(rng.normal(0.0, 1.0, (P, 2)), axis=0)
+    path[rng.integers(0, P)] = path[max(0, rng.integers(0, P) - 1)]  # a repeated point somewhere
+    z = rng.normal(path.mean(0), 2.0, (8, 2))
+    s, seg = PathTable(path[None], rows=np.zeros(8, dtype=np.int64)).project(as_complex(z))
+    a, ab = path[:-1], np.diff(path, axis=0)
+    len2 = (ab**2).sum(1)
+    t = np.clip(((z[:, None] - a) * ab).sum(-1) / np.maximum(len2, 1e-300), 0.0, 1.0)
+    d2 = (((z[:, None] - a - t[..., None] * ab)) ** 2).sum(-1)
+    d2[:, ~(len2 > 0.0)] = np.inf
+    if np.isinf(d2).all():
+        return
+    best = d2.min(1)
+    np.testing.assert_allclose(d2[np.arange(8), seg], best, rtol=1e-12, atol=1e-12)
+    assert all(len2[seg] > 0.0)
+    cum = arc_length(path)
+    np.testing.assert_allclose(s, cum[seg] + t[np.arange(8), seg] * np.sqrt(len2[seg]), atol=1e-9)

@@ -141,21 +141,19 @@ def test_rollout_equals_controller_on_every_rog_candidate():
     assert np.abs(roll.poses[~exact, :, :2] - ref[~exact, :, :2]).max() < 0.15  # the documented ≤ ~0.1 m
 
 
-def test_speed_profiles_on_floats_equal_the_array_code():
-    """The rollout steps its distinct speed profiles on Python floats through the same plain-arithmetic
-    controller and speed model the sim runs on arrays: identical numbers, frame by frame."""
+def test_speed_model_on_floats_equals_the_array_code():
+    """``speed_step`` is compiled once for the rollout's per-vehicle floats and once for the sim's arrays:
+    identical numbers, frame by frame, under the longitudinal controller's own commands."""
     lon = DrivingController().longitudinal
     speeds, targets = np.array([0.0, 3.0, 9.0, 14.0, 30.0]), np.array([0.0, 8.0, 9.0, 2.0, 31.0])
     state = lon.initial_state(5)
-    rows = [state.row(i) for i in range(5)]
     v, vf = speeds.copy(), speeds.tolist()
     for _ in range(40):
         throttle, brake, state = lon(v, targets, state, 1e-3)
         v, distance = ego_speed_step(v, throttle, brake)
         for i in range(5):
-            t_i, b_i, rows[i] = lon(vf[i], float(targets[i]), rows[i], 1e-3)
-            vf[i], d_i = ego_speed_step(vf[i], t_i, b_i)
-            assert (t_i, b_i, vf[i], d_i) == (throttle[i], brake[i], v[i], distance[i])
+            vf[i], d_i = ego_speed_step(vf[i], float(throttle[i]), float(brake[i]))
+            assert (vf[i], d_i) == (v[i], distance[i])
 
 
 def test_batch_of_candidates_equals_single_rollouts():

@@ -1,12 +1,11 @@
 """Lateral and longitudinal controllers (DESIGN §5), shared by the simulated ego and every rollout.
 
-PID state is explicit: a :class:`PIDState` holds one error window per batch row, is passed in and a
-new one is returned. One controller object therefore drives the sim's single ego (batch 1) and a batch
-of B rollout candidates with the same code: :meth:`DrivingController.controls` for the sim, and the
-per-frame pieces it is made of for ``rollout.ego_rollout`` — :meth:`LateralController.step` on paths
-tabulated once (:class:`~rogctl.core.geometry.PathTable`), with a search hint, and
-:meth:`LongitudinalController.__call__`. The longitudinal half (with :func:`pid_step`) is plain
-arithmetic, so it runs on arrays and, for a rollout's few distinct speed profiles, on Python floats.
+Each controller is one compiled (numba) function for one vehicle and one frame — :func:`lateral_update`,
+:func:`longitudinal_update`, both with :func:`pid_update` — called by the sim's controllers for the
+single ego (:meth:`DrivingController.controls`, through batched front ends) and by the rollout's
+compiled frame loop (``rollout.ego_rollout``) for every candidate: one implementation, no numpy call
+per frame in a rollout. PID state is explicit: a :class:`PIDState` holds one error window per batch
+row, is passed in and a new one is returned.
 """
 
 from __future__ import annotations
@@ -15,56 +14,65 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
-from rogctl.core.geometry import PathTable
-from rogctl.core.kinematics import State, clamp
+from rogctl.core.geometry import PathTable, closest_on_path, point_along, segment_at
+from rogctl.core.kinematics import State
 
 
 class PIDState(NamedTuple):
     """Error windows of a batch of B PID controllers.
 
-    ``errors``: the window, W arrays ``(B,)`` oldest first (a tuple: shifting an error in copies nothing);
+    ``window (B, W)``: the last W errors, newest last (zeros before ``count`` errors were seen);
     ``total (B,)``: their sum; ``count``: errors seen (at most W), one number for the batch, whose rows
-    step together (a batch comes from :meth:`zeros` or :meth:`take` and only :func:`pid_step` advances
-    it). Entries older than ``count`` are zero.
+    step together (a batch comes from :meth:`zeros` or :meth:`take` and only :func:`pid_step` advances it).
     """
 
-    errors: tuple[np.ndarray, ...]
+    window: np.ndarray
     total: np.ndarray
     count: int
 
     @classmethod
     def zeros(cls, batch: int, size: int) -> "PIDState":
-        zero = np.zeros(batch)
-        return cls((zero,) * size, zero, 0)
-
-    @property
-    def window(self) -> np.ndarray:
-        """``(B, W)`` the window, newest last."""
-        return np.stack(self.errors, axis=1)
+        return cls(np.zeros((batch, size)), np.zeros(batch), 0)
 
     def take(self, rows: np.ndarray) -> "PIDState":
         """Rows ``rows`` of the batch (e.g. ``np.zeros(B, int)`` replicates row 0 for B candidates)."""
-        return PIDState(tuple(e[rows] for e in self.errors), self.total[rows], self.count)
+        return PIDState(self.window[rows], self.total[rows], self.count)
 
-    def row(self, i: int) -> "PIDState":
-        """Row ``i`` as Python floats (:func:`pid_step` is plain arithmetic and runs on those too)."""
-        return PIDState(tuple(float(e[i]) for e in self.errors), float(self.total[i]), self.count)
+
+@njit(cache=True, error_model="numpy")
+def pid_update(window: np.ndarray, total: float, count: int, error: float, kp: float, ki: float, kd: float):
+    """One step of the windowed PID of PDM-Lite/SimLingo for one controller: integral = window mean,
+    derivative = last difference, both zero until two errors are in the window. ``window (W,)`` is
+    shifted in place. Returns ``(output, total, count)``. Compiled: the one PID of the sim's controllers
+    (:func:`pid_step`) and of the rollout's frame loop."""
+    W = len(window)
+    last, oldest = window[W - 1], window[0]
+    for w in range(W - 1):
+        window[w] = window[w + 1]
+    window[W - 1] = error
+    total = total + (error - oldest)
+    count = min(count + 1, W)
+    if count < 2:
+        return kp * error, total, count
+    return (kp + kd) * error + ((ki / count) * total - kd * last), total, count
+
+
+@njit(cache=True, error_model="numpy")
+def _pid_rows(window, total, count, error, kp, ki, kd):
+    out, total = np.empty(len(error)), total.copy()
+    new_count = count
+    for b in range(len(error)):
+        out[b], total[b], new_count = pid_update(window[b], total[b], count, error[b], kp, ki, kd)
+    return out, total, new_count
 
 
 def pid_step(error: np.ndarray, state: PIDState, kp: float, ki: float, kd: float):
-    """One step of the windowed PID of PDM-Lite/SimLingo: integral = window mean, derivative = last
-    difference, both zero until two errors are in the window. Returns ``(output (B,), new_state)``.
-    Plain arithmetic: ``error`` may be an array ``(B,)`` or, with a :meth:`PIDState.row`, a float."""
-    errors = state.errors[1:] + (error,)
-    total = state.total + (error - state.errors[0])
-    count = min(state.count + 1, len(errors))
-    if count < 2:
-        return kp * error, PIDState(errors, total, count)
-    # kp·e + ki·total/count + kd·(e − last), gathered into five operations instead of seven: the lateral
-    # PID runs every rollout frame on a few rows, where each numpy call costs more than its arithmetic.
-    out = (kp + kd) * error + ((ki / count) * total - kd * state.errors[-1])
-    return out, PIDState(errors, total, count)
+    """:func:`pid_update` for a batch: ``error (B,)`` → ``(output (B,), new_state)``."""
+    window = state.window.copy()
+    out, total, count = _pid_rows(window, state.total, state.count, np.asarray(error, dtype=np.float64), kp, ki, kd)
+    return out, PIDState(window, total, count)
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,10 @@ class LateralParams:
     max_points: int = 105  # 10.5 m
     spacing_m: float = 0.1  # the route is resampled at 0.1 m in PDM-Lite
 
+    def values(self) -> tuple:
+        """The parameters as the compiled :func:`lateral_update` takes them."""
+        return (self.kp, self.ki, self.kd, self.speed_scale, self.speed_offset, float(self.min_points), float(self.max_points), self.spacing_m)
+
 
 @dataclass(frozen=True)
 class LongitudinalParams:
@@ -96,9 +108,54 @@ class LongitudinalParams:
     clip_delta: float = 1.0  # max speed error fed to the PID [m/s]
     clip_throttle: float = 1.0
 
+    def values(self) -> tuple:
+        """The parameters as the compiled :func:`longitudinal_update` takes them."""
+        return (self.kp, self.ki, self.kd, self.brake_ratio, self.clip_delta, self.clip_throttle)
+
+
+@njit(cache=True, error_model="numpy")
+def lookahead(speed_mps, speed_scale: float, speed_offset: float, min_points: float, max_points: float, spacing_m: float):
+    """The lateral controller's look-ahead distance [m] at ``speed_mps`` (scalar or array)."""
+    return np.floor(np.minimum(np.maximum(speed_scale * speed_mps * 3.6 + speed_offset, min_points), max_points)) * spacing_m
+
 
 _RAD_TO_ERROR = 2.0 / np.pi  # heading error in degrees / 90
-_MINUS_ONE, _ONE = np.float64(-1.0), np.float64(1.0)  # steer bounds as numpy scalars: no conversion per call
+
+
+@njit(cache=True, error_model="numpy")
+def lateral_update(path, cum, x, y, yaw, speed, move, hint, window, total, count, params):
+    """One frame of the lateral controller for one vehicle on ``path (P, 2)`` (arc lengths ``cum (P,)``):
+    project the vehicle at (x, y) [m], heading ``yaw`` [rad], on the path (around segment ``hint``;
+    < 0: the whole path), take the path point a speed-dependent look-ahead ahead of the projection, and
+    feed the heading error to that point (degrees / 90) to the PID (``window`` shifted in place).
+
+    Returns ``(steer ∈ [-1, 1], total, count, next_hint)``: the segment ``move`` [m] further along the path
+    from the projection — where the vehicle will be next frame — or, with ``move < 0``, the projection's
+    own segment. ``params``: :meth:`LateralParams.values`. Compiled: the one lateral controller of the
+    sim's ego (:meth:`LateralController.step`) and of the rollout's frame loop."""
+    kp, ki, kd, speed_scale, speed_offset, min_points, max_points, spacing_m = params
+    s, seg = closest_on_path(x, y, path, cum, hint)
+    s_target = s + lookahead(speed, speed_scale, speed_offset, min_points, max_points, spacing_m)
+    tx, ty = point_along(path, cum, s_target, segment_at(cum, s_target))
+    next_hint = segment_at(cum, s + move) if move >= 0.0 else seg
+    c, sn = np.cos(yaw), np.sin(yaw)
+    dx, dy = tx - x, ty - y
+    error = np.arctan2(dy * c - dx * sn, dx * c + dy * sn) * _RAD_TO_ERROR  # the target in the ego frame
+    out, total, count = pid_update(window, total, count, error, kp, ki, kd)
+    return min(max(out, -1.0), 1.0), total, count, next_hint
+
+
+@njit(cache=True, error_model="numpy")
+def _lateral_rows(paths, cum, rows, xy, yaw, speed, hint, window, total, count, params):
+    B = len(rows)
+    steer, total, seg = np.empty(B), total.copy(), np.empty(B, dtype=np.int64)
+    new_count = count
+    for b in range(B):
+        g = rows[b]
+        steer[b], total[b], new_count, seg[b] = lateral_update(
+            paths[g], cum[g], xy[b, 0], xy[b, 1], yaw[b], speed[b], -1.0, hint[b], window[b], total[b], count, params
+        )
+    return steer, total, new_count, seg
 
 
 class LateralController:
@@ -106,60 +163,60 @@ class LateralController:
 
     def __init__(self, params: LateralParams = LateralParams()):
         self.params = params
+        self.values = params.values()
 
     def initial_state(self, batch: int) -> PIDState:
         return PIDState.zeros(batch, self.params.window)
 
-    @property
-    def max_lookahead_m(self) -> float:
-        return self.params.max_points * self.params.spacing_m
-
     def lookahead_m(self, speed_mps: np.ndarray) -> np.ndarray:
         p = self.params
-        points = np.clip(p.speed_scale * speed_mps * 3.6 + p.speed_offset, p.min_points, p.max_points)
-        return np.floor(points) * p.spacing_m
+        return lookahead(np.asarray(speed_mps, dtype=np.float64), p.speed_scale, p.speed_offset, float(p.min_points), float(p.max_points), p.spacing_m)
 
-    def step(
-        self,
-        paths: PathTable,
-        xy: np.ndarray,
-        yaw: np.ndarray,
-        ahead_m: np.ndarray,
-        state: PIDState,
-        hint: np.ndarray | None = None,
-        window: np.ndarray | None = None,
-    ):
-        """One frame for B vehicles, vehicle b on the path of query b of ``paths``.
+    def step(self, paths: PathTable, xy: np.ndarray, yaw: np.ndarray, speed: np.ndarray, state: PIDState, hint: np.ndarray | None = None):
+        """:func:`lateral_update` for B vehicles, vehicle b on the path of query b of ``paths``.
 
-        Args: ``xy (B,)`` positions as complex numbers x + iy [m]; ``yaw (B,)`` [rad]; ``ahead_m``: the
-        look-ahead ``(B,)`` [m] (:meth:`lookahead_m` of the speed) — or ``(B, 2)``, the look-ahead and how far
-        each vehicle moves before the next call, and the returned hint is then the segment that far along
-        the path (the next search's centre; one arc-length lookup answers both); ``state``. The search
-        hint: ``hint (B,)`` segment rows and ``window (W,)`` offsets narrow the closest-point search
-        (:meth:`PathTable.project`) — None searches the whole path.
-        Returns ``(steer (B,) ∈ [-1, 1], new_state, hint (B,))``.
-        """
-        s, seg = paths.project(xy, hint, window)
-        if ahead_m.ndim == 1:
-            target = paths.point_at(s + ahead_m)
-        else:
-            along = s[:, None] + ahead_m
-            rows = paths.rows_at(along)
-            target, seg = paths.point_on(along[:, 0], rows[:, 0]), rows[:, 1]
-        local = (target - xy) * np.exp(-1j * yaw)  # the look-ahead point in the ego frame
-        error = np.arctan2(local.imag, local.real) * _RAD_TO_ERROR
-        p = self.params
-        steer, state = pid_step(error, state, p.kp, p.ki, p.kd)
-        return np.minimum(np.maximum(steer, _MINUS_ONE), _ONE), state, seg
+        Args: ``xy (B, 2)`` positions [m]; ``yaw (B,)`` [rad]; ``speed (B,)`` [m/s]; ``state``; ``hint (B,)``
+        segments to search around (None: the whole path). Returns ``(steer (B,) ∈ [-1, 1], new_state,
+        segment (B,))``: the closest segments, a hint for the next call."""
+        B = len(paths.rows)
+        hint = np.full(B, -1, dtype=np.int64) if hint is None else np.asarray(hint, dtype=np.int64)
+        window = state.window.copy()
+        steer, total, count, seg = _lateral_rows(
+            paths.paths, paths.cum, paths.rows, np.ascontiguousarray(xy, dtype=np.float64),
+            np.asarray(yaw, dtype=np.float64), np.asarray(speed, dtype=np.float64), hint, window, state.total, state.count, self.values,
+        )
+        return steer, PIDState(window, total, count), seg
 
     def __call__(self, ego: np.ndarray, path: np.ndarray | PathTable, state: PIDState, cum: np.ndarray | None = None):
         """Args: ego ``(B, 4)`` state; path ``(B, P, 2)`` world polylines, or a :class:`PathTable` of B
-        queries on them (reach ≥ :attr:`max_lookahead_m`); state; optional ``cum (B, P)``.
-        Returns ``(steer (B,) ∈ [-1, 1], new_state)``."""
-        paths = path if isinstance(path, PathTable) else PathTable(path, cum, reach_m=self.max_lookahead_m)
-        xy = ego[:, State.X] + 1j * ego[:, State.Y]
-        steer, state, _ = self.step(paths, xy, ego[:, State.YAW], self.lookahead_m(ego[:, State.SPEED]), state)
+        queries on them; state; optional ``cum (B, P)``. Returns ``(steer (B,) ∈ [-1, 1], new_state)``."""
+        paths = path if isinstance(path, PathTable) else PathTable(path, cum)
+        steer, state, _ = self.step(paths, ego[:, [State.X, State.Y]], ego[:, State.YAW], ego[:, State.SPEED], state)
         return steer, state
+
+
+@njit(cache=True, error_model="numpy")
+def longitudinal_update(speed, desired, brake_below, window, total, count, params):
+    """One frame of the longitudinal controller for one vehicle: brake when the desired speed [m/s] is
+    below ``brake_below`` or the vehicle is ρ× too fast, else throttle from the PID of the speed error
+    (clipped to [0, clip_delta]). The PID steps every frame, braking or not, as in SimLingo, so its
+    window stays continuous across brake phases. Returns ``(throttle, brake, total, count)``;
+    ``params``: :meth:`LongitudinalParams.values`. Compiled, like :func:`lateral_update`."""
+    kp, ki, kd, brake_ratio, clip_delta, clip_throttle = params
+    brake = desired < brake_below or speed > brake_ratio * desired
+    out, total, count = pid_update(window, total, count, min(max(desired - speed, 0.0), clip_delta), kp, ki, kd)
+    throttle = 0.0 if brake else min(max(out, 0.0), clip_throttle)  # no throttle while braking
+    return throttle, 1.0 if brake else 0.0, total, count
+
+
+@njit(cache=True, error_model="numpy")
+def _longitudinal_rows(speed, desired, brake_below, window, total, count, params):
+    B = len(speed)
+    throttle, brake, total = np.empty(B), np.empty(B), total.copy()
+    new_count = count
+    for b in range(B):
+        throttle[b], brake[b], total[b], new_count = longitudinal_update(speed[b], desired[b], brake_below, window[b], total[b], count, params)
+    return throttle, brake, total, new_count
 
 
 class LongitudinalController:
@@ -167,29 +224,19 @@ class LongitudinalController:
 
     def __init__(self, params: LongitudinalParams = LongitudinalParams()):
         self.params = params
+        self.values = params.values()
 
     def initial_state(self, batch: int) -> PIDState:
         return PIDState.zeros(batch, self.params.window)
 
-    @staticmethod
-    def brakes_always(desired, brake_below: float):
-        """Where the brake rule fires for ``desired (…)`` [m/s] whatever the speed (no throttle, every frame)."""
-        return desired < brake_below
-
     def __call__(self, speed: np.ndarray, desired: np.ndarray, state: PIDState, brake_below: float):
-        """Args: speed, desired ``(B,)`` [m/s]; ``brake_below`` [m/s] (0.4 for plans, 1e-3 for target speeds).
-        Returns ``(throttle (B,), brake (B,), new_state)``. The PID steps every frame, braking or not,
-        as in SimLingo, so its window stays continuous across brake phases.
-
-        Plain arithmetic, like :func:`pid_step` and :func:`~rogctl.core.kinematics.ego_speed_step`: it also
-        runs on Python floats (one row of :meth:`PIDState.row`), which is how a rollout steps its few
-        distinct speed profiles."""
-        p = self.params
-        brake = self.brakes_always(desired, brake_below) | (speed > p.brake_ratio * desired)
-        delta = clamp(desired - speed, 0.0, p.clip_delta)
-        throttle, state = pid_step(delta, state, p.kp, p.ki, p.kd)
-        throttle = clamp(throttle, 0.0, p.clip_throttle) * (1 - brake)  # no throttle while braking
-        return throttle, brake * 1.0, state
+        """:func:`longitudinal_update` for B vehicles: speed, desired ``(B,)`` [m/s]; ``brake_below`` [m/s]
+        (0.4 for plans, 1e-3 for target speeds). Returns ``(throttle (B,), brake (B,), new_state)``."""
+        window = state.window.copy()
+        throttle, brake, total, count = _longitudinal_rows(
+            np.asarray(speed, dtype=np.float64), np.asarray(desired, dtype=np.float64), float(brake_below), window, state.total, state.count, self.values
+        )
+        return throttle, brake, PIDState(window, total, count)
 
 
 @dataclass(frozen=True)

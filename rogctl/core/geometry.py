@@ -5,17 +5,18 @@ Every function broadcasts over leading batch axes; nothing loops over boxes or p
 
 Each idea is here once: the separating-axis test (:func:`obb_apart`) behind every collision check —
 :func:`boxes_overlap` (world contacts, TTC, diagnose, experts) and ``rollout.collision_table`` — and the
-closest point / point at an arc length of a polyline (:class:`PathTable`) behind :func:`project_on_path`,
-:func:`interpolate_path` and the lateral controller.
+closest point / point at an arc length of a polyline (:func:`closest_on_path`, :func:`point_along`,
+compiled with numba for the lateral controller and the rollout's frame loop) behind :class:`PathTable`,
+:func:`project_on_path` and :func:`interpolate_path`.
 """
 
 from __future__ import annotations
 
 from copy import copy
 from enum import IntEnum
-from functools import cached_property, lru_cache
 
 import numpy as np
+from numba import njit
 
 
 class Box(IntEnum):
@@ -186,294 +187,172 @@ def as_points(z: np.ndarray) -> np.ndarray:
     return np.stack([z.real, z.imag], axis=-1)
 
 
-def _padded_empty(G: int, n: int, pad: int) -> tuple[np.ndarray, np.ndarray]:
-    """An uninitialised complex ``(G, n + 2·pad)`` table and its middle ``(G, n)``, to be written in place;
-    :func:`_fill_pads` then repeats each row's first and last entry ``pad`` times on either side."""
-    out = np.empty((G, n + 2 * pad), dtype=np.complex128)
-    return out, out[:, pad : pad + n]
+# --------------------------------------------------------------------------- path queries (compiled)
+# The closest point and the point at an arc length of a polyline, for one query at a time: the lateral
+# controller asks both every frame, for the simulated ego and for every rollout candidate, and the
+# rollout runs them inside its compiled frame loop (``rollout._rollout_rows``). Compiled with numba:
+# in numpy, a rollout frame of a few dozen candidates costs its ~40 calls' overhead (~2 µs each), not
+# their arithmetic. :class:`PathTable` is the batched front end for Python callers.
+
+SLIDE = 8
+"""Segments a search looks at per slide beyond the edge of what it has looked at (:func:`closest_on_path`)."""
 
 
-def _fill_pads(out: np.ndarray, pad: int, left=None) -> np.ndarray:
-    """Fill the pads of a table from :func:`_padded_empty` (``left``: a fill for the left pads instead of
-    the first entry); returns the table flat ``(G·(n + 2·pad),)``."""
-    out[:, :pad] = out[:, pad : pad + 1] if left is None else left
-    out[:, -pad:] = out[:, -pad - 1 : -pad]
-    return out.reshape(-1)
+@njit(cache=True, error_model="numpy")
+def _closest_between(x: float, y: float, path: np.ndarray, lo: int, hi: int):
+    """The closest of segments ``lo … hi − 1`` of ``path (P, 2)`` to the point (x, y): ``(segment, foot
+    parameter t ∈ [0, 1], squared distance)``. Ties go to the earlier segment; zero-length segments never
+    win (their neighbours hold the same point); none left → ``(lo, 0, ∞)``."""
+    best, best_t, best_d = lo, 0.0, np.inf
+    for j in range(lo, hi):
+        ax, ay = path[j + 1, 0] - path[j, 0], path[j + 1, 1] - path[j, 1]
+        len2 = ax * ax + ay * ay
+        if not len2 > 0.0:
+            continue
+        qx, qy = x - path[j, 0], y - path[j, 1]
+        t = min(max((qx * ax + qy * ay) / len2, 0.0), 1.0)
+        ex, ey = qx - t * ax, qy - t * ay
+        d = ex * ex + ey * ey
+        if d < best_d:
+            best, best_t, best_d = j, t, d
+    return best, best_t, best_d
 
 
-def _scale_into(out: np.ndarray, z: np.ndarray, k: np.ndarray, conj: bool = False) -> np.ndarray:
-    """``out = z·k`` (or ``conj(z)·k``) for complex ``z`` and real ``k``, part by part: the complex product
-    numpy would compute first casts ``k`` to complex and then multiplies by its zero imaginary part too,
-    four times the work for the same numbers (equal for finite values, up to the sign of a zero)."""
-    np.multiply(z.real, k, out=out.real)
-    np.multiply(z.imag, k, out=out.imag)
-    if conj:
-        np.negative(out.imag, out=out.imag)
+@njit(cache=True, error_model="numpy")
+def closest_on_path(x: float, y: float, path: np.ndarray, cum: np.ndarray, hint: int):
+    """Closest point of ``path (P, 2)`` (arc lengths ``cum (P,)``) to (x, y): ``(s [m], segment)``.
+
+    ``hint < 0`` searches every segment. Otherwise the search looks at segments ``hint − 2 … hint + 2``
+    and slides on, :data:`SLIDE` segments at a time, while the closest is at the edge of what it has
+    looked at (the distance may fall further beyond). That is the global answer whenever it lies in the
+    valley of the distance around the hint — always, unless another stretch of the path comes as close.
+    Ties go to the earlier segment.
+    """
+    n = len(cum) - 1
+    if hint < 0:
+        j, t, d = _closest_between(x, y, path, 0, n)
+    else:
+        lo, hi = max(hint - 2, 0), min(hint + 3, n)
+        j, t, d = _closest_between(x, y, path, lo, hi)
+        if d == np.inf:  # only zero-length segments in the window: nothing to slide from
+            j, t, d = _closest_between(x, y, path, 0, n)
+        elif j == hi - 1:
+            while j == hi - 1 and hi < n:
+                lo, hi = hi, min(hi + SLIDE, n)
+                j2, t2, d2 = _closest_between(x, y, path, lo, hi)
+                if not d2 < d:  # the edge segment is the closest after all
+                    break
+                j, t, d = j2, t2, d2
+        elif j == lo:
+            while j == lo and lo > 0:
+                lo, hi = max(lo - SLIDE, 0), lo
+                j2, t2, d2 = _closest_between(x, y, path, lo, hi)
+                if not d2 <= d:  # the earlier segment wins a tie
+                    break
+                j, t, d = j2, t2, d2
+    return cum[j] + t * (cum[j + 1] - cum[j]), j
+
+
+@njit(cache=True, error_model="numpy")
+def segment_at(cum: np.ndarray, s: float) -> int:
+    """The segment of arc length ``s`` [m] on a path with arc lengths ``cum (P,)``; before the start and
+    past the end, the end segments (which :func:`point_along` extends straight)."""
+    return min(max(np.searchsorted(cum, s, side="right") - 1, 0), len(cum) - 2)
+
+
+@njit(cache=True, error_model="numpy")
+def point_along(path: np.ndarray, cum: np.ndarray, s: float, j: int):
+    """The point ``(x, y)`` at arc length ``s`` [m] on segment ``j`` (:func:`segment_at` of ``s``) of
+    ``path (P, 2)``; before the start and past the end the path extends along its end segments."""
+    k = (s - cum[j]) / max(cum[j + 1] - cum[j], 1e-9)
+    return path[j, 0] + k * (path[j + 1, 0] - path[j, 0]), path[j, 1] + k * (path[j + 1, 1] - path[j, 1])
+
+
+@njit(cache=True, error_model="numpy")
+def _project_rows(paths, cum, rows, xy, hints):
+    B = len(rows)
+    s, seg = np.empty(B), np.empty(B, dtype=np.int64)
+    for b in range(B):
+        g = rows[b]
+        s[b], seg[b] = closest_on_path(xy[b, 0], xy[b, 1], paths[g], cum[g], hints[b])
+    return s, seg
+
+
+@njit(cache=True, error_model="numpy")
+def _points_at_rows(paths, cum, rows, s):
+    B, K = s.shape
+    out = np.empty((B, K, 2))
+    for b in range(B):
+        g = rows[b]
+        for k in range(K):
+            out[b, k, 0], out[b, k, 1] = point_along(paths[g], cum[g], s[b, k], segment_at(cum[g], s[b, k]))
     return out
-
-
-#: Bounds of per-frame clips as numpy scalars: a Python float is converted anew on every ufunc call
-#: (a third of the call's cost on a 3-element array).
-_ZERO, _ONE = np.float64(0.0), np.float64(1.0)
-
-
-@lru_cache(maxsize=None)
-def _row_starts(n: int, k: int) -> np.ndarray:
-    """A shared, read-only ``np.arange(n) * k``: where each row starts in a flat ``(n, k)`` array."""
-    out = np.arange(n) * k
-    out.flags.writeable = False
-    return out
-
-
-@lru_cache(maxsize=None)
-def _window_edges(size: int) -> np.ndarray:
-    """``(size,)`` bool, True at the first and last entry of a search window."""
-    out = np.zeros(size, dtype=bool)
-    out[[0, -1]] = True
-    out.flags.writeable = False
-    return out
-
-
-_SLIDE = 9
-"""Segments a sliding search looks at per slide (:meth:`PathTable.project`): the closest so far, the one
-behind it and 7 more in the direction the distance falls."""
-_SLIDE_AHEAD, _SLIDE_BACK = np.arange(-1, _SLIDE - 1), np.arange(2 - _SLIDE, 2)
-
-
-def _closest(z: np.ndarray, a: np.ndarray, ab: np.ndarray, f: np.ndarray):
-    """The closest to points ``z (B,)`` of K candidate segments each, given by start ``a``, direction ``ab``
-    and projection factor ``f = conj(ab)/|ab|²`` ``(B, K)`` (complex): ``(column (B,), foot parameter
-    t ∈ [0, 1] (B,), flat index (B,) of the column in a (B, K) array)``. Ties go to the earlier column.
-    The one foot-point computation of :class:`PathTable`, global or windowed."""
-    ap = z[:, None] - a
-    t = np.minimum(np.maximum((ap * f).real, _ZERO), _ONE)
-    best = np.abs(ap - t * ab).argmin(1)
-    flat = best + _row_starts(*a.shape)  # take() on it: half the cost of indexing by (rows, best)
-    return best, t.take(flat), flat
-
-
-def _tabulated(build):
-    """A :class:`PathTable` table built on first use and kept in the table's ``_tables`` dict, which the
-    copies of :meth:`PathTable.for_rows` share (``cached_property`` would cache per copy)."""
-    name = build.__name__
-
-    def get(self):
-        tables = self._tables
-        if name not in tables:
-            tables[name] = build(self)
-        return tables[name]
-
-    get.__doc__ = build.__doc__
-    return property(get)
 
 
 class PathTable:
-    """Closest-point and arc-length queries on ``G`` polylines, prepared once for many lookups: the lateral
-    controller asks both every frame, for the simulated ego and for every rollout candidate (DESIGN §5).
+    """Closest-point and arc-length queries on ``G`` polylines ``(G, P, 2)``: B queries, query b on path
+    ``rows[b]`` — the batched front end of :func:`closest_on_path` and :func:`point_along`, which the
+    lateral controller and the rollout call per query in compiled code.
 
-    A table answers B queries, query b on path ``rows[b]``. Points are complex numbers ``x + iy`` here,
-    so one numpy call moves a 2-D point. The segment tables are flat ``(G·Q,)``: segment j of path g
-    (vertex j → j + 1) is row ``g·Q + pad + j``, ``Q = P − 1 + 2·pad``, and the ``pad`` rows on either side
-    of a path's segments copy its first and last segment. A search window may therefore run off either
-    end, and an arc length before the start or past the end lands on the end segment, extended straight,
-    with no clipping: a copy interpolates exactly like its segment and, after the end, projects like it
-    (ties go to the segment itself); the copies before the start never win a search.
-
-    The tables are built on first use — and shared by the copies :meth:`for_rows` makes for other
-    queries on the same paths —, in two groups: the closest-point search (``a`` segment start —
-    moved far away where a segment must never win: the copies before the start and zero-length segments,
-    whose neighbours hold the same point —, ``ab`` direction, ``f`` projection factor conj(ab)/|ab|²,
-    ``s0_length`` arc length at the start + i·length [m]) and arc-length lookups (``c0``, ``c1`` the
-    segment's line ``point(s) = c0 + s·c1``; ``knots (G·P,)`` every path's arc lengths, path g's shifted by
-    ``g·span``, so one ``searchsorted`` finds the segments of arc lengths on all paths at once — queries
-    stay within ``reach_m`` of their path's ends).
+    Arc lengths before the start or past the end land on the end segments, extended straight.
     """
 
-    _FAR = 1e15 + 1e15j  # where a segment that must never win a search starts [m]
-
-    def __init__(
-        self,
-        paths: np.ndarray,
-        cum: np.ndarray | None = None,
-        rows: np.ndarray | None = None,
-        pad: int = 1,
-        reach_m: float = 1000.0,
-    ):
+    def __init__(self, paths: np.ndarray, cum: np.ndarray | None = None, rows: np.ndarray | None = None):
         """``paths (G, P, 2)`` (P ≥ 2) with arc lengths ``cum (G, P)`` (computed when None); queries on paths
-        ``rows (B,)`` (None: one per path); ``pad`` ≥ the farthest a search reaches from a segment (see
-        :meth:`project`);
-        arc-length queries lie at most ``reach_m`` before or past a path's ends."""
-        paths = np.ascontiguousarray(paths, dtype=np.float64)
-        assert paths.ndim == 3 and paths.shape[1] >= 2 and paths.shape[2] == 2, paths.shape
-        G, P = paths.shape[:2]
-        self.pad = max(int(pad), 1)
-        self.reach_m = float(reach_m)
-        self.rows = np.arange(G) if rows is None else np.asarray(rows, dtype=np.int64)
-        self.points = paths.view(np.complex128)[..., 0]  # (G, P), x + iy
-        self.ab = self.points[:, 1:] - self.points[:, :-1]
-        self.len2 = self.ab.real * self.ab.real + self.ab.imag * self.ab.imag
-        if cum is None:  # arc_length(paths), from the segments at hand
-            cum = _cumulative_length(self.len2)
-        self.cum = np.asarray(cum, dtype=np.float64)
-        self._tables = {}  # built on first use, shared with for_rows copies (see _tabulated)
-        self.n_points = P
-        self.rows_per_path = P - 1 + 2 * self.pad
-        self.first_row = self.rows * self.rows_per_path + self.pad
+        ``rows (B,)`` (None: one per path)."""
+        self.paths = np.ascontiguousarray(paths, dtype=np.float64)
+        assert self.paths.ndim == 3 and self.paths.shape[1] >= 2 and self.paths.shape[2] == 2, self.paths.shape
+        self.cum = np.ascontiguousarray(arc_length(self.paths) if cum is None else cum, dtype=np.float64)
+        self.rows = np.arange(len(self.paths)) if rows is None else np.asarray(rows, dtype=np.int64)
+        self.n_points = self.paths.shape[1]
 
-    def _write_segments(self, a: np.ndarray, ab: np.ndarray, f: np.ndarray, s0_length: np.ndarray) -> None:
-        """Write the search columns into ``(G, P − 1)`` complex arrays — plain ones (:attr:`_segments`) or
-        the middles of padded tables (:attr:`_search`): search start, direction, projection factor, arc
-        length at the start + i·length (see the class docstring)."""
-        len2, s0 = self.len2, self.cum[:, :-1]
-        np.copyto(a, self.points[:, :-1])
-        np.copyto(a, self._FAR, where=~(len2 > 0.0))
-        np.copyto(ab, self.ab)
-        _scale_into(f, self.ab, 1.0 / np.maximum(len2, 1e-12), conj=True)
-        s0_length.real = s0
-        np.subtract(self.cum[:, 1:], s0, out=s0_length.imag)
-
-    @_tabulated
-    def _segments(self):
-        """The search columns per path, ``(G, P − 1)`` each (global searches). A table made for windowed
-        searches (``pad`` > 1) builds :attr:`_search` anyway, and these are views of its middles then."""
-        if self.pad > 1:
-            G, n = self.ab.shape
-            return tuple(table.reshape(G, self.rows_per_path)[:, self.pad : self.pad + n] for table in self._search)
-        columns = tuple(np.empty_like(self.ab) for _ in range(4))
-        self._write_segments(*columns)
-        return columns
-
-    @_tabulated
-    def _search(self):
-        """The search columns as padded flat tables ``(G·Q,)`` (windowed searches), written straight into
-        the padded tables: a rollout needs only these, never :attr:`_segments` itself."""
-        G, n = self.ab.shape
-        tables = [_padded_empty(G, n, self.pad) for _ in range(4)]
-        self._write_segments(*(middle for _, middle in tables))
-        (a, _), *rest = tables
-        return (_fill_pads(a, self.pad, left=self._FAR), *(_fill_pads(table, self.pad) for table, _ in rest))
+    @property
+    def points(self) -> np.ndarray:
+        """``(G, P)`` the paths as complex numbers x + iy."""
+        return self.paths.view(np.complex128)[..., 0]
 
     def for_rows(self, rows: np.ndarray) -> "PathTable":
-        """The same paths queried on ``rows (B,)`` (e.g. ``np.zeros(B, int)``: B queries on path 0), sharing
-        every table built so far: one tabulation serves the sim's controller and a batch of rollouts."""
+        """The same paths queried on ``rows (B,)`` (e.g. ``np.zeros(B, int)``: B queries on path 0)."""
         other = copy(self)
         other.rows = np.asarray(rows, dtype=np.int64)
-        other.first_row = other.rows * self.rows_per_path + self.pad
-        other.__dict__.pop("_key_offset", None)
         return other
 
-    @_tabulated
-    def _arc_tables(self):
-        """Arc-length lookups, whatever the queries: ``c0``, ``c1`` (flat, padded like the search tables)
-        and ``knots (G·Q,)``, each path's arc lengths shifted by ``g·span`` and padded to its ``Q`` segment
-        rows — ``pad − 1`` entries below and ``pad`` above any key of the path —, so that a key's
-        ``searchsorted`` index is its segment row (before the start and past the end: the end copies)."""
-        pad, G, P, Q = self.pad, len(self.cum), self.n_points, self.rows_per_path
-        s0 = self.cum[:, :-1]
-        c1, c1_mid = _padded_empty(G, P - 1, pad)
-        _scale_into(c1_mid, self.ab, 1.0 / np.maximum(self.cum[:, 1:] - s0, 1e-9))
-        c0, c0_mid = _padded_empty(G, P - 1, pad)  # point(s) = c0 + s·c1: c0 = start − s0·c1, part by part
-        start = self.points[:, :-1]
-        np.subtract(start.real, s0 * c1_mid.real, out=c0_mid.real)
-        np.subtract(start.imag, s0 * c1_mid.imag, out=c0_mid.imag)
-        span, reach = self._span, self.reach_m
-        shift = (np.arange(G) * span)[:, None]
-        knots = np.empty((G, Q))
-        knots[:, : pad - 1] = shift - (reach + 0.5)
-        knots[:, pad - 1 : pad - 1 + P] = self.cum + shift
-        knots[:, pad - 1 + P :] = shift + (span - reach - 0.5)
-        return _fill_pads(c0, pad), _fill_pads(c1, pad), knots.reshape(-1)
+    def project(self, z: np.ndarray, hint: np.ndarray | None = None):
+        """Closest points on the queries' paths to points ``z (B,)`` (complex): every segment searched, or
+        around ``hint (B,)`` segments (:func:`closest_on_path`). Returns ``(s (B,) [m], segment (B,))``."""
+        z = np.asarray(z, dtype=np.complex128)
+        xy = np.ascontiguousarray(as_points(z)).reshape(-1, 2)
+        hints = np.full(len(xy), -1, dtype=np.int64) if hint is None else np.asarray(hint, dtype=np.int64)
+        return _project_rows(self.paths, self.cum, self.rows, xy, hints)
 
-    @_tabulated
-    def _span(self) -> float:
-        """Arc length between the shifts of consecutive paths' knots [m]: each path's keys lie within
-        ``reach_m`` of its own ends."""
-        return float(self.cum[:, -1].max(initial=0.0)) + 2.0 * self.reach_m + 1.0
-
-    @cached_property
-    def _key_offset(self) -> np.ndarray | None:
-        """``(B,)`` the shift of each query's path's knots; None when every query is on path 0."""
-        return self.rows * self._span if self.rows.any() else None
-
-    def project(self, z: np.ndarray, hint: np.ndarray | None = None, window: np.ndarray | None = None):
-        """Closest points on the queries' paths to points ``z (B,)`` (complex).
-
-        Searched: every segment of the path — or, with ``hint (B,)`` segment rows and ``window (W,)`` row
-        offsets (``pad`` ≥ max(|offset|, 8)), the segments ``hint + window``, the search sliding on while
-        its closest segment is at the edge of what it looked at (the distance may fall further beyond).
-        That is the global answer whenever it lies in the valley of the distance around the hint —
-        always, unless another stretch of the path comes as close. Ties go to the earlier segment.
-
-        Returns ``(s (B,) [m], row (B,))``: arc length of the closest point and its segment row (a hint
-        for the next search; :meth:`segment_index` gives the index in the path).
-        """
-        if hint is None:
-            a, ab, f, s0_length = (column[self.rows] for column in self._segments)  # (B, P-1) each
-            j, t, flat = _closest(z, a, ab, f)
-            s0_length = s0_length.take(flat)
-            return s0_length.real + t * s0_length.imag, self.first_row + j
-        a, ab, f, s0_length = self._search
-        idx = hint[:, None] + window
-        best, t, flat = _closest(z, a.take(idx), ab.take(idx), f.take(idx))
-        row = idx.take(flat)
-        # Where the closest is at the window's edge, the distance may fall further beyond: search on in
-        # that direction, a slide at a time. A slide starts one row behind the closest so far (a row
-        # known to be farther, so only the far edge can be a new edge).
-        edge = _window_edges(len(window))[best]
-        if np.count_nonzero(edge):  # a third of ndarray.any()'s cost, which goes through Python
-            forward = best == len(window) - 1  # each edge row's direction, kept while it slides
-            while np.count_nonzero(edge):
-                r = np.flatnonzero(edge)
-                on = forward[r]
-                idx = row[r, None] + np.where(on[:, None], _SLIDE_AHEAD, _SLIDE_BACK)
-                best, t[r], flat = _closest(z[r], a.take(idx), ab.take(idx), f.take(idx))
-                row[r] = idx.take(flat)
-                edge = np.zeros(len(z), dtype=bool)
-                edge[r] = np.where(on, best == _SLIDE - 1, best == 0)
-        s0_length = s0_length.take(row)
-        return s0_length.real + t * s0_length.imag, row
-
-    def nearest_vertex_row(self, z: complex) -> np.ndarray:
+    def nearest_vertex_segment(self, z: complex) -> np.ndarray:
         """A search hint ``(B,)`` for one point ``z``: the segment starting at each path's nearest vertex."""
         vertex = np.abs(self.points - z).argmin(1)
-        return self.first_row + np.minimum(vertex, self.n_points - 2)[self.rows]
+        return np.minimum(vertex, self.n_points - 2)[self.rows]
 
-    def offset(self, z: np.ndarray, row: np.ndarray) -> np.ndarray:
-        """Signed lateral offset ``(B,)`` [m] of points ``z (B,)`` from segment rows ``row (B,)`` (their closest).
+    def offset(self, z: np.ndarray, seg: np.ndarray) -> np.ndarray:
+        """Signed lateral offset ``(B,)`` [m] of points ``z (B,)`` from segments ``seg (B,)`` (their closest).
 
         The distance to the closest segment — the perpendicular distance where the foot falls inside it,
         the distance to the path's end point beyond either end — positive on the left of the segment's
         direction, negative on its right. A point on the segment's line (straight ahead of the path's
         end or behind its start) is on neither side and counts as left: it keeps its distance instead of
         getting 0."""
-        j = self.segment_index(row)
-        _, ab, f, _ = (column[self.rows, j] for column in self._segments)
-        ap = z - self.points[self.rows, j]
-        q = ap * f  # real part: position along the segment (0…1); imaginary: cross(ab, ap)/|ab|²
+        a = self.points[self.rows, seg]
+        ab = self.points[self.rows, seg + 1] - a
+        ap = z - a
+        q = ap * np.conj(ab) / np.maximum(ab.real * ab.real + ab.imag * ab.imag, 1e-12)
+        # q's real part: position along the segment (0…1); imaginary: cross(ab, ap)/|ab|²
         dist = np.abs(ap - np.minimum(np.maximum(q.real, 0.0), 1.0) * ab)
         return np.where(q.imag < 0.0, -dist, dist)
-
-    def segment_index(self, row: np.ndarray) -> np.ndarray:
-        """Segment index in its path ``(B,)`` of segment rows (copies map to the end segments)."""
-        return np.clip(row % self.rows_per_path - self.pad, 0, self.n_points - 2)
-
-    def rows_at(self, s: np.ndarray) -> np.ndarray:
-        """Segment rows holding arc lengths ``s (B, ...)`` [m]; before the start and past the end, the end
-        segments' copies."""
-        keys, offset = s, self._key_offset
-        if offset is not None:
-            keys = s + (offset if s.ndim == 1 else offset.reshape((-1,) + (1,) * (s.ndim - 1)))
-        return self._arc_tables[2].searchsorted(keys, side="right")
-
-    def point_on(self, s: np.ndarray, row: np.ndarray) -> np.ndarray:
-        """Complex points at arc lengths ``s`` on segment rows ``row`` (:meth:`rows_at` of ``s``), same shape."""
-        c0, c1, _ = self._arc_tables
-        return c0.take(row) + s * c1.take(row)
 
     def point_at(self, s: np.ndarray) -> np.ndarray:
         """Complex points at arc lengths ``s (B, ...)`` [m] along the queries' paths; before the start and
         past the end the paths extend along their end segments."""
-        return self.point_on(s, self.rows_at(s))
+        s = np.asarray(s, dtype=np.float64)
+        flat = np.ascontiguousarray(s.reshape(len(self.rows), int(np.prod(s.shape[1:]))))
+        out = _points_at_rows(self.paths, self.cum, self.rows, flat)
+        return (out[..., 0] + 1j * out[..., 1]).reshape(s.shape)
 
 
 def project_on_path(path: np.ndarray, points: np.ndarray, cum: np.ndarray | None = None):
@@ -490,8 +369,8 @@ def project_on_path(path: np.ndarray, points: np.ndarray, cum: np.ndarray | None
     """
     table = PathTable(path, cum)
     z = as_complex(points)
-    s, row = table.project(z)
-    return s, table.offset(z, row), table.segment_index(row)
+    s, seg = table.project(z)
+    return s, table.offset(z, seg), seg
 
 
 def interpolate_path(path: np.ndarray, s: np.ndarray, cum: np.ndarray | None = None) -> np.ndarray:
@@ -500,9 +379,9 @@ def interpolate_path(path: np.ndarray, s: np.ndarray, cum: np.ndarray | None = N
     Beyond the end the path is extended along its last segment, so look-ahead points never collapse
     onto the final point (a controller aiming at a fixed end point would swerve).
     """
+    table = PathTable(path, cum)
     s = np.asarray(s, dtype=np.float64)
-    table = PathTable(path, cum, reach_m=float(np.abs(s).max(initial=0.0)) + 1.0)
-    return as_points(table.point_at(s))
+    return _points_at_rows(table.paths, table.cum, table.rows, np.ascontiguousarray(s.reshape(len(table.rows), s.shape[-1])))
 
 
 def resample_path(path: np.ndarray, spacing: float, length: float | None = None) -> np.ndarray:

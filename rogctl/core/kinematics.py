@@ -2,8 +2,10 @@
 
 Every function takes arrays with any leading batch shape ``(...)`` and returns new arrays; nothing is
 mutated. The simulated ego, the expert's rollouts and the student's execution all step the ego through
-:func:`ego_step` — or, in a rollout, through its two halves :func:`ego_speed_step` (once per distinct
-speed profile) and :func:`ego_pose_step` — so a rollout of the sim's own controls reproduces the sim.
+:func:`ego_step` — or, in a rollout's compiled frame loop, through its two halves :func:`speed_step` and
+:func:`pose_step` — so a rollout of the sim's own controls reproduces the sim. Those two are compiled
+with numba and are the only implementation of the ego model: :func:`ego_step`, :func:`ego_speed_step`
+and :func:`ego_pose_step` call them.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+from numba import njit
 
 DT_S = 0.05
 """One simulation frame at 20 Hz [s] (CARLA LB2 / Bench2Drive frame rate)."""
@@ -58,16 +61,36 @@ class EgoParams:
 EGO_PARAMS = EgoParams()
 
 
+@njit(cache=True, error_model="numpy")
 def select(cond, if_true, if_false):
     """``if_true`` where ``cond`` else ``if_false``, in plain arithmetic (exact for finite values), so that it
-    runs on Python floats and on numpy arrays alike — see :func:`ego_speed_step`."""
+    compiles for scalars and for arrays alike — see :func:`ego_speed_step`."""
     return cond * if_true + (1 - cond) * if_false
 
 
+@njit(cache=True, error_model="numpy")
 def clamp(x, low: float, high: float):
-    """``x`` clipped to [low, high], in plain arithmetic like :func:`select` (floats and arrays alike)."""
+    """``x`` clipped to [low, high], in plain arithmetic like :func:`select` (scalars and arrays alike)."""
     below, above = x < low, x > high
     return below * low + above * high + (1 - below - above) * x
+
+
+@njit(cache=True, error_model="numpy")
+def speed_step(speed, throttle, brake, dt, brake_threshold, brake_accel, throttle_accel, drag):
+    """:func:`ego_speed_step` on the parameters' values (compiled, for the rollout's frame loop)."""
+    accel = select(brake > brake_threshold, brake_accel, throttle_accel * throttle - drag * speed)
+    v_raw = speed + accel * dt
+    stops = v_raw < 0.0  # within the step: it ends the motion early (and accel < 0 then)
+    moving_dt = select(stops, speed / select(accel < -1e-9, -accel, 1e-9), dt)
+    v_next = select(stops, 0.0, v_raw)
+    return v_next, 0.5 * (speed + v_next) * moving_dt
+
+
+@njit(cache=True, error_model="numpy")
+def pose_step(xy, yaw, distance_m, steer, front_wb, rear_wb, steer_gain):
+    """:func:`ego_pose_step` on the parameters' values (compiled, for the rollout's frame loop)."""
+    beta = np.arctan(rear_wb / (front_wb + rear_wb) * np.tan(steer_gain * steer))
+    return xy + distance_m * np.exp(1j * (yaw + beta)), yaw + distance_m / rear_wb * np.sin(beta)
 
 
 def ego_speed_step(speed, throttle, brake, dt: float = DT_S, params: EgoParams = EGO_PARAMS):
@@ -78,27 +101,21 @@ def ego_speed_step(speed, throttle, brake, dt: float = DT_S, params: EgoParams =
     actually spent moving: with v·dt integration a full stop overshoots v²/2a by v·dt/2, which is 25 %
     at 1 m/s; the trapezoid keeps braking distances exact to a fraction of a centimetre.
 
-    Plain arithmetic (``select`` instead of ``np.where``): the same lines step arrays of any shape
-    (:func:`ego_step`) and Python floats — a rollout's few distinct speed profiles, where one numpy call
-    per operation would cost ten times the arithmetic (``rollout.ego_rollout``).
+    One compiled function (:func:`speed_step`) for Python floats, arrays of any shape and the rollout's
+    frame loop, so the sim's ego and every rollout step alike.
     """
-    accel = select(brake > params.brake_threshold, params.brake_accel, params.throttle_accel * throttle - params.drag * speed)
-    v_raw = speed + accel * dt
-    stops = v_raw < 0.0  # within the step: it ends the motion early (and accel < 0 then)
-    moving_dt = select(stops, speed / select(accel < -1e-9, -accel, 1e-9), dt)
-    v_next = select(stops, 0.0, v_raw)
-    return v_next, 0.5 * (speed + v_next) * moving_dt
+    p = params
+    return speed_step(speed, throttle, brake, dt, p.brake_threshold, p.brake_accel, p.throttle_accel, p.drag)
 
 
-def ego_pose_step(xy: np.ndarray, yaw: np.ndarray, distance_m: np.ndarray, steer: np.ndarray, params: EgoParams = EGO_PARAMS):
+def ego_pose_step(xy, yaw, distance_m, steer, params: EgoParams = EGO_PARAMS):
     """The lateral half of :func:`ego_step`: the kinematic bicycle moves ``distance_m`` at slip angle β.
 
     Args: ``xy (...)`` positions as complex numbers x + iy [m]; ``yaw (...)`` [rad]; ``distance_m (...)``
     from :func:`ego_speed_step`; ``steer (...)`` ∈ [-1, 1] (already clipped).
-    Returns ``(xy, yaw)`` after the step.
+    Returns ``(xy, yaw)`` after the step (:func:`pose_step`, compiled like :func:`ego_speed_step`).
     """
-    beta = np.arctan(params.rear_wb / (params.front_wb + params.rear_wb) * np.tan(params.steer_gain * steer))
-    return xy + distance_m * np.exp(1j * (yaw + beta)), yaw + distance_m / params.rear_wb * np.sin(beta)
+    return pose_step(xy, yaw, distance_m, steer, params.front_wb, params.rear_wb, params.steer_gain)
 
 
 def ego_step(

@@ -1,8 +1,9 @@
 """Controller-in-the-loop ego rollout (paper Alg. 1), non-reactive actor rollout and the batched
 collision check (DESIGN §6).
 
-Everything is batched: ``ego_rollout`` steps B candidate plans together and loops over the H frames only;
-``actor_rollout`` steps N actors together; ``collision_table`` tests every (candidate, frame, actor)
+``ego_rollout`` runs B candidate plans through the deployed controllers in one compiled frame loop
+(the per-vehicle controller and ego-model functions the sim calls); ``actor_rollout`` steps N actors
+together in numpy; ``collision_table`` tests every (candidate, frame, actor)
 triple in one pass — a per-frame bounding-circle (radius) filter, then the exact separating-axis test
 (:func:`~rogctl.core.geometry.obb_apart`, the test behind
 :func:`~rogctl.core.geometry.boxes_overlap`) on the survivors.
@@ -24,10 +25,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from rogctl.core.control import ControllerState, DrivingController
+from rogctl.core.control import ControllerState, DrivingController, lateral_update, longitudinal_update
 from rogctl.core.geometry import PREFILTER_SLACK_M, Box, PathTable, make_boxes, obb_apart
-from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, actor_steps, ego_pose_step, ego_speed_step
+from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, actor_steps, pose_step, speed_step
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 
 # ------------------------------------------------------------------------------------------ config
@@ -104,17 +106,39 @@ class EgoRollout:
         return EgoRollout(self.poses[:, :horizon], self.speeds[:, :horizon], self.controls[:, :horizon], self.initial_state)
 
 
-ROLLOUT_PAD = 8
-"""Pad of a rollout's path table: the farthest :meth:`PathTable.project`'s slides reach from a segment."""
+def rollout_table(paths: np.ndarray, cum: np.ndarray | None = None) -> PathTable:
+    """``paths (G, P, 2)`` for :func:`ego_rollout` (pass it as ``paths``). One table per frame can serve a
+    plan's rollouts, the deployed controller (:meth:`~rogctl.core.control.DrivingController.controls`)
+    and its path points (:meth:`PathTable.point_at`): the arc lengths are computed once then."""
+    return PathTable(paths, cum)
 
 
-def rollout_table(paths: np.ndarray, cum: np.ndarray | None = None, reach_m: float = 1000.0) -> PathTable:
-    """``paths (G, P, 2)`` tabulated for :func:`ego_rollout` (pass it as ``paths``). One table per frame
-    can serve a plan's rollouts, the closest point and look-ahead of the deployed controller
-    (:meth:`~rogctl.core.control.DrivingController.controls`) and its path points
-    (:meth:`PathTable.point_at`): each is built once then, not once per use. ``reach_m`` ≥ the controller's
-    look-ahead plus the distance a frame covers."""
-    return PathTable(paths, cum, pad=ROLLOUT_PAD, reach_m=reach_m)
+@njit(cache=True, error_model="numpy")
+def _rollout_rows(paths, cum, path_index, hint, state, v_targets, allow_brake, horizon, lat_window, lat_total, lat_count,
+                  lon_window, lon_total, lon_count, brake_below, dt, lat_params, lon_params, ego_params):  # fmt: skip
+    """The frame loop of :func:`ego_rollout`, compiled: candidate by candidate, frame by frame, the
+    deployed controllers (:func:`longitudinal_update`, :func:`lateral_update`) and the ego model
+    (:func:`speed_step`, :func:`pose_step`) — the functions the sim calls, on one vehicle at a time."""
+    B, H = len(path_index), horizon
+    poses, speeds, controls = np.empty((B, H, 3)), np.empty((B, H)), np.empty((B, H, 3))
+    front_wb, rear_wb, steer_gain, brake_threshold, brake_accel, throttle_accel, drag = ego_params
+    for b in range(B):
+        g = path_index[b]
+        path, c = paths[g], cum[g]
+        lat_w, lon_w = lat_window.copy(), lon_window.copy()
+        lat_t, lat_n, lon_t, lon_n = lat_total, lat_count, lon_total, lon_count
+        xy, yaw, v, seg = state[0] + 1j * state[1], state[2], state[3], hint[b]
+        for k in range(H):
+            throttle, brake, lon_t, lon_n = longitudinal_update(v, v_targets[b], brake_below, lon_w, lon_t, lon_n, lon_params)
+            brake = brake * allow_brake[b]
+            v_next, distance = speed_step(v, throttle, brake, dt, brake_threshold, brake_accel, throttle_accel, drag)
+            # the hint: where the ego will be on the path next frame (it moves ``distance`` in this one)
+            steer, lat_t, lat_n, seg = lateral_update(path, c, xy.real, xy.imag, yaw, v, distance, seg, lat_w, lat_t, lat_n, lat_params)
+            xy, yaw = pose_step(xy, yaw, distance, steer, front_wb, rear_wb, steer_gain)
+            v = v_next
+            poses[b, k, 0], poses[b, k, 1], poses[b, k, 2], speeds[b, k] = xy.real, xy.imag, yaw, v
+            controls[b, k, 0], controls[b, k, 1], controls[b, k, 2] = throttle, brake, steer
+    return poses, speeds, controls
 
 
 def ego_rollout(
@@ -138,13 +162,12 @@ def ego_rollout(
     Args:
         state: ``(4,)`` the ego's current x, y, yaw, speed.
         paths: ``(B, P, 2)`` candidate paths, world frame (P ≥ 2) — or ``(G, P, 2)`` shared paths when
-            ``path_index (B,)`` says which path each candidate follows (candidates that differ only in
-            target speed then share the per-path precomputation) — or those paths already tabulated
-            (:func:`rollout_table`).
+            ``path_index (B,)`` says which path each candidate follows — or those paths in a
+            :class:`PathTable` (:func:`rollout_table`).
         v_targets: ``(B,)`` (or scalar) target speeds [m/s].
         horizon: H frames.
-        controller_state: the sim ego's controller windows (batch 1); replicated for every candidate
-            (``take(np.zeros(B, int))``), so each rollout continues where the deployed controller stands.
+        controller_state: the sim ego's controller windows (batch 1); every candidate continues where
+            the deployed controller stands.
         controller: the shared :class:`DrivingController`.
         allow_brake: ``(B,)`` or scalar. False → PDM-Lite's throttle-only forecast: the brake command is
             forced to 0 (the throttle PID still runs and gives no throttle when the brake rule fires,
@@ -152,119 +175,49 @@ def ego_rollout(
     Returns:
         :class:`EgoRollout` with ``(B, H, ...)`` arrays.
 
-    Frame by frame this is :meth:`DrivingController.controls` followed by :func:`ego_step` — the same
-    functions, called in an order that avoids repeated work (a numpy call costs about a microsecond
-    whatever the batch, so the number of calls per frame is the cost):
+    Frame by frame this is :meth:`DrivingController.controls` followed by :func:`ego_step`: the compiled
+    loop (:func:`_rollout_rows`) calls the per-vehicle functions those two are made of. The one
+    difference is the closest-point search: the sim's controller searches the whole path, a rollout
+    searches around where the ego is expected (the last projection plus the distance it travels in the
+    frame; the first frame around the path's vertex nearest to the ego) and slides on while the closest
+    segment is at the edge of the search (:func:`~rogctl.core.geometry.closest_on_path`). That is the
+    global answer whenever the global closest point lies in the valley of the distance the search
+    follows, which it always did in tests and benchmarks except behind a Local-Shift of more than
+    ~2.5 m over its 2 m ease: there the ramp's far side comes as close as its near side, the
+    controller's projection jumps ahead and the rollout's follows a few frames later (≤ ~0.15 m of
+    position).
 
-    1. the longitudinal half — :class:`LongitudinalController` and :func:`ego_speed_step` — depends on
-       speed, target and PID window only, never on the path or the steering, so it runs once per
-       distinct (target speed, brake mode) — once for both modes of a target where the brake rule
-       never fires —, a handful of rows, and on Python floats: that plain-
-       arithmetic code takes floats as well as arrays, and a numpy call would cost ten times the
-       arithmetic;
-    2. the paths are tabulated once (:class:`PathTable`), and the first search starts at each path's
-       vertex nearest to the ego;
-    3. the lateral half — :meth:`LateralController.step` and :func:`ego_pose_step` — runs on all B
-       candidates; the closest-point search looks at five segments around where the ego is expected
-       (the last projection plus the distance it travels in the frame), sliding on while the closest
-       one is at the window's edge. That is the controller's global search whenever the global
-       closest point lies in the valley of the distance the search follows, which it always did in
-       tests and benchmarks except behind a Local-Shift of more than ~2.5 m over its 2 m ease: there
-       the ramp's far side comes as close as its near side, the controller's projection jumps ahead
-       and the rollout's follows a few frames later (≤ ~0.1 m of position; the inlined rollout this
-       replaced had the same limit).
-
-    Why the lateral half loops over frames: iterating all H frames at once towards the loop's fixed
-    point (every frame's projection and error from the last iterate's poses, the PID and the poses by
-    ``cumsum``, which sums in the loop's order, so the fixed point is the loop's result to the bit)
-    was tried. From a start on the path it was 1.8–38 m off after 1–25 iterations and reached the loop's
-    result only after 45–50 of them for H = 50, each costing ~13 frames of the loop (B = 3): an error in
-    one frame's pose grows through the PID into the next frames instead of dying out.
+    Why a compiled loop: in numpy, a frame costs its ~40 calls' overhead (~2 µs each) whatever the batch,
+    ~5 ms for one candidate over 50 frames; iterating all H frames at once towards the loop's fixed point
+    was tried and does not converge usefully (an error in one frame's pose grows through the PID into
+    the next frames instead of dying out).
 
     ``tests/test_rollout.py`` pins this function to :meth:`DrivingController.controls` + :func:`ego_step`
     and to the simulated ego.
     """
     controller = controller or DrivingController()
     state = np.asarray(state, dtype=np.float64).reshape(4)
-    if isinstance(paths, PathTable):
-        assert paths.pad >= ROLLOUT_PAD, "tabulate rollout paths with rollout_table()"
-        G = len(paths.points)
-    else:
-        paths = np.ascontiguousarray(paths, dtype=np.float64)
-        assert paths.ndim == 3 and paths.shape[2] == 2 and paths.shape[1] >= 2, paths.shape
-        G = len(paths)
+    table = paths if isinstance(paths, PathTable) else PathTable(paths)
+    G = len(table.paths)
     path_index = np.arange(G) if path_index is None else np.asarray(path_index, dtype=np.int64)
     B = len(path_index)
     H = int(horizon)
-    v_t = np.broadcast_to(np.asarray(v_targets, dtype=np.float64), (B,))
-    allow = np.broadcast_to(np.asarray(allow_brake, dtype=bool), (B,))
+    v_t = np.ascontiguousarray(np.broadcast_to(np.asarray(v_targets, dtype=np.float64), (B,)))
+    allow = np.ascontiguousarray(np.broadcast_to(np.asarray(allow_brake, dtype=np.float64), (B,)))
     if B == 0 or H == 0:
         return EgoRollout(np.empty((B, H, 3)), np.empty((B, H)), np.empty((B, H, 3)), state)
     cs = controller_state if controller_state is not None else controller.initial_state(1)
     assert len(cs.lateral.total) == len(cs.longitudinal.total) == 1, "a rollout continues one controller: pass a batch-1 state"
-    lateral, longitudinal = controller.lateral, controller.longitudinal
-
-    # --- 1. the speed profile of every distinct (target speed, brake mode), in Python floats ------------
-    keys = list(zip(v_t.tolist(), allow.tolist()))
-    distinct = list(dict.fromkeys(keys))
-    which = np.array([distinct.index(key) for key in keys]) if len(distinct) > 1 else np.zeros(B, dtype=np.int64)
-    brake_below = longitudinal.params.target_brake_speed
-    lon0, v0 = cs.longitudinal.row(0), float(state[State.SPEED])
-    profiles = []  # per profile and frame: throttle, brake, speed at the start, distance [m], speed at the end
-    unbraked = {}  # target speed → its profile, where the brake rule never fired in it
-    for v_target, allow_d in distinct:
-        # Where the brake rule never fires, allowing the brake or not changes nothing, frame by frame:
-        # PDM-Lite's throttle-only forecast and its plan at the same target share one profile then.
-        if v_target in unbraked:
-            profiles.append(unbraked[v_target])
-            continue
-        v, lon, frames, fired = v0, lon0, [], False
-        # A target below the brake threshold brakes every frame whatever the speed, and braking zeroes
-        # the throttle: the PID's output cannot show, and its window is not part of the result.
-        brakes = longitudinal.brakes_always(v_target, brake_below)
-        for _ in range(H):
-            if brakes:
-                throttle, brake = 0.0, 1.0
-            else:
-                throttle, brake, lon = longitudinal(v, v_target, lon, brake_below)
-            fired = fired or brake > 0.0
-            brake = brake * allow_d
-            v_next, step_m = ego_speed_step(v, throttle, brake, dt, params)
-            frames.append((throttle, brake, v, step_m, v_next))
-            v = v_next
-        if not fired:
-            unbraked[v_target] = frames
-        profiles.append(frames)
-    throttle, brake, v_start, distance, v_next = np.array(profiles)[which].transpose(2, 1, 0)  # (H, B) each
-
-    # --- 2. the paths, tabulated once ---------------------------------------------------------------------
-    # per frame and candidate: the look-ahead, and how far the ego moves (the next search's centre)
-    ahead = np.stack([lateral.lookahead_m(v_start), distance], axis=-1)  # (H, B, 2)
-    window = np.arange(-2, 3)  # segment rows searched around the one the ego is expected on
-    reach = lateral.max_lookahead_m + float(distance.max())
-    if isinstance(paths, PathTable):
-        assert paths.reach_m >= reach, (paths.reach_m, reach)
-        table = paths.for_rows(path_index)
-    else:
-        table = PathTable(paths, rows=path_index, pad=ROLLOUT_PAD, reach_m=reach)
-    xy0 = state[State.X] + 1j * state[State.Y]
-    hint = table.nearest_vertex_row(xy0)
-
-    # --- 3. the lateral half, frame by frame ------------------------------------------------------------
-    lat = cs.lateral.take(np.zeros(B, dtype=np.int64))
-    xy = np.full(B, xy0)
-    yaw = np.full(B, state[State.YAW])
-    xys, yaws, steers = [], [], []
-    for k in range(H):
-        # the hint: where the ego will be on the path next frame (it moves distance[k] in this one)
-        steer, lat, hint = lateral.step(table, xy, yaw, ahead[k], lat, hint, window)
-        xy, yaw = ego_pose_step(xy, yaw, distance[k], steer, params)
-        xys.append(xy), yaws.append(yaw), steers.append(steer)
-    xys = np.array(xys)  # (H, B), written column by column below: one copy each, no stacked temporaries
-    poses, controls = np.empty((B, H, 3)), np.empty((B, H, 3))
-    poses[..., 0], poses[..., 1], poses[..., 2] = xys.real.T, xys.imag.T, np.array(yaws).T
-    controls[..., 0], controls[..., 1], controls[..., 2] = throttle.T, brake.T, np.array(steers).T
-    return EgoRollout(poses, v_next.T.copy(), controls, state)
+    hint = table.for_rows(path_index).nearest_vertex_segment(state[State.X] + 1j * state[State.Y])
+    p = params
+    poses, speeds, controls = _rollout_rows(
+        table.paths, table.cum, path_index, hint, state, v_t, allow, H,
+        cs.lateral.window[0], float(cs.lateral.total[0]), cs.lateral.count,
+        cs.longitudinal.window[0], float(cs.longitudinal.total[0]), cs.longitudinal.count,
+        controller.longitudinal.params.target_brake_speed, dt, controller.lateral.values, controller.longitudinal.values,
+        (p.front_wb, p.rear_wb, p.steer_gain, p.brake_threshold, p.brake_accel, p.throttle_accel, p.drag),
+    )  # fmt: skip
+    return EgoRollout(poses, speeds, controls, state)
 
 
 # ------------------------------------------------------------------------------------- actor rollout

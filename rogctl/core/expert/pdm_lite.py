@@ -155,8 +155,8 @@ def route_actors(world, actors: ActorArrays, config: PDMLiteConfig, lane_change:
     # the ego and every actor on the one line: a table of N + 1 queries on a single path
     table = PathTable(line[None], cum[None], rows=np.zeros(N + 1, dtype=np.int64))
     pts = as_complex(np.vstack([world.ego_state[None, :2], actors.xy]))
-    s, row = table.project(pts)
-    lat, seg = table.offset(pts, row), table.segment_index(row)
+    s, seg = table.project(pts)
+    lat = table.offset(pts, seg)
     s_rel = s[1:] - s[0]
     lat = lat[1:]
     near = idx[seg[1:]]
