@@ -226,6 +226,8 @@ def test_arc_length_lookups_land_on_the_segment_holding_them(G, P, reach, seed):
     s = rng.uniform(-reach, cum[rows, -1] + reach)
     j = np.clip(np.array([np.searchsorted(cum[r], v, side="right") - 1 for r, v in zip(rows, s)]), 0, P - 2)
     np.testing.assert_array_equal([segment_at(cum[r], v) for r, v in zip(rows, s)], j)
+    lo = rng.integers(0, j + 1)  # a bisection from a segment at or before the answer gives the same
+    np.testing.assert_array_equal([segment_at(cum[r], v, int(k)) for r, v, k in zip(rows, s, lo)], j)
     a, b = paths[rows, j], paths[rows, j + 1]
     u = ((s - cum[rows, j]) / (cum[rows, j + 1] - cum[rows, j]))[:, None]
     np.testing.assert_allclose(table.point_at(s), as_complex(a + u * (b - a)), atol=1e-9)

@@ -136,8 +136,8 @@ def lateral_update(path, cum, x, y, yaw, speed, move, hint, window, total, count
     kp, ki, kd, speed_scale, speed_offset, min_points, max_points, spacing_m = params
     s, seg = closest_on_path(x, y, path, cum, hint)
     s_target = s + lookahead(speed, speed_scale, speed_offset, min_points, max_points, spacing_m)
-    tx, ty = point_along(path, cum, s_target, segment_at(cum, s_target))
-    next_hint = segment_at(cum, s + move) if move >= 0.0 else seg
+    tx, ty = point_along(path, cum, s_target, segment_at(cum, s_target, seg))  # both lie ahead of the projection
+    next_hint = segment_at(cum, s + move, seg) if move >= 0.0 else seg
     c, sn = np.cos(yaw), np.sin(yaw)
     dx, dy = tx - x, ty - y
     error = np.arctan2(dy * c - dx * sn, dx * c + dy * sn) * _RAD_TO_ERROR  # the target in the ego frame

@@ -105,6 +105,7 @@ def separating_axis_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )  # fmt: skip
 
 
+@njit(cache=True, error_model="numpy")
 def obb_apart(dx, dy, ca, sa, al, aw, cb, sb, bl, bw) -> np.ndarray:
     """The separating-axis test itself, on broadcastable parts of two oriented boxes: centre offset
     ``dx, dy`` (b − a) [m], heading cosines/sines ``ca, sa`` and ``cb, sb``, half-lengths and half-widths
@@ -114,7 +115,9 @@ def obb_apart(dx, dy, ca, sa, al, aw, cb, sb, bl, bw) -> np.ndarray:
     Two rectangles are apart iff one of their four edge directions separates them, and on each axis the
     test needs no corners: the centre offset projected on the axis against the sum of both boxes'
     projected half-extents — box b's on a's heading axis is ``bl·|cos Δ| + bw·|sin Δ|`` (Δ = relative
-    yaw), and so on. Callers that test many pairs of few boxes pass the cosines and sines precomputed."""
+    yaw), and so on. Callers that test many pairs of few boxes pass the cosines and sines precomputed.
+    Compiled (numba) for arrays — :func:`separating_axis_overlap` — and for one pair of boxes at a time —
+    the rollout's collision loop (``rollout._collision_rows``)."""
     al, aw = al + CONTACT_M, aw + CONTACT_M  # a grown by CONTACT_M: every axis' threshold grows by ≥ that
     c = np.abs(ca * cb + sa * sb)  # |cos Δ|
     s = np.abs(sa * cb - ca * sb)  # |sin Δ|
@@ -254,10 +257,21 @@ def closest_on_path(x: float, y: float, path: np.ndarray, cum: np.ndarray, hint:
 
 
 @njit(cache=True, error_model="numpy")
-def segment_at(cum: np.ndarray, s: float) -> int:
+def segment_at(cum: np.ndarray, s: float, lo: int = 0) -> int:
     """The segment of arc length ``s`` [m] on a path with arc lengths ``cum (P,)``; before the start and
-    past the end, the end segments (which :func:`point_along` extends straight)."""
-    return min(max(np.searchsorted(cum, s, side="right") - 1, 0), len(cum) - 2)
+    past the end, the end segments (which :func:`point_along` extends straight). A bisection over
+    ``cum[lo:]`` — ``lo``: a segment known to start at or before ``s`` (the lateral controller's
+    projection, for a point ahead of it), else the whole path — as ``np.searchsorted(cum, s, "right") − 1``."""
+    if not cum[lo] <= s:
+        lo = 0
+    a, b = lo, len(cum)  # cum[a] ≤ s (or a = 0), and the last knot ≤ s is before b
+    while b - a > 1:
+        m = (a + b) // 2
+        if cum[m] <= s:
+            a = m
+        else:
+            b = m
+    return min(a, len(cum) - 2)
 
 
 @njit(cache=True, error_model="numpy")

@@ -4,7 +4,7 @@ collision check (DESIGN §6).
 ``ego_rollout`` runs B candidate plans through the deployed controllers in one compiled frame loop
 (the per-vehicle controller and ego-model functions the sim calls); ``actor_rollout`` steps N actors
 together in numpy; ``collision_table`` tests every (candidate, frame, actor)
-triple in one pass — a per-frame bounding-circle (radius) filter, then the exact separating-axis test
+triple in one compiled pass — bounding-circle (radius) filters, then the exact separating-axis test
 (:func:`~rogctl.core.geometry.obb_apart`, the test behind
 :func:`~rogctl.core.geometry.boxes_overlap`) on the survivors.
 
@@ -355,6 +355,32 @@ def rollout_from_states(
 # ---------------------------------------------------------------------------------- collision check
 
 
+@njit(cache=True, error_model="numpy")
+def _collision_rows(poses, boxes, half_length, half_width, ego_radius, first, last):
+    """The loop of :func:`collision_table`, compiled: per frame, the bounding circle of all candidates
+    discards the actors no candidate can reach; per (candidate, actor) left, the two boxes' bounding
+    circles, then the exact separating-axis test (:func:`obb_apart`). Writes ``first``/``last`` (B, N)."""
+    B, H, N = poses.shape[0], poses.shape[1], boxes.shape[0]
+    cos_e, sin_e = np.cos(poses[:, :, 2]), np.sin(poses[:, :, 2])
+    for t in range(H):
+        cx, cy = poses[:, t, 0].mean(), poses[:, t, 1].mean()
+        spread = np.sqrt(((poses[:, t, 0] - cx) ** 2 + (poses[:, t, 1] - cy) ** 2).max())
+        for n in range(N):
+            x, y, length, width, yaw = boxes[n, t, 0], boxes[n, t, 1], boxes[n, t, 2], boxes[n, t, 3], boxes[n, t, 4]
+            reach = ego_radius + 0.5 * np.hypot(length, width)
+            if (x - cx) ** 2 + (y - cy) ** 2 > (spread + reach) ** 2:
+                continue
+            cb, sb = np.cos(yaw), np.sin(yaw)
+            for b in range(B):
+                dx, dy = x - poses[b, t, 0], y - poses[b, t, 1]
+                if dx * dx + dy * dy > reach * reach:
+                    continue
+                if not obb_apart(dx, dy, cos_e[b, t], sin_e[b, t], half_length, half_width, cb, sb, 0.5 * length, 0.5 * width):
+                    if first[b, n] < 0:
+                        first[b, n] = t
+                    last[b, n] = t
+
+
 def collision_table(
     ego: EgoRollout,
     actors: ActorRollout,
@@ -365,9 +391,10 @@ def collision_table(
 ) -> tuple[np.ndarray, np.ndarray]:
     """First and last overlapping frame of every (candidate, actor) pair, ``(B, N)`` each, −1 if none.
 
-    One pass over (candidate, frame, actor): a per-frame bounding circle of all candidates discards
-    (frame, actor) pairs that no candidate can reach (the radius pre-filter); the survivors go through
-    the separating-axis test (:func:`~rogctl.core.geometry.obb_apart`). Actor boxes are used as given
+    One compiled pass over (candidate, frame, actor) (:func:`_collision_rows`): a per-frame bounding
+    circle of all candidates discards (frame, actor) pairs that no candidate can reach, then each
+    candidate's bounding circle (the radius pre-filters); the survivors go through the separating-axis
+    test (:func:`~rogctl.core.geometry.obb_apart`). Actor boxes are used as given
     (inflated or not by :func:`actor_rollout`); ``inflate_ego`` applies :func:`ego_inflation` with the
     rollout's initial speed. The actor forecast must cover at least the ego horizon.
     """
@@ -381,15 +408,8 @@ def collision_table(
     fl, fw = ego_inflation(float(ego.initial_state[State.SPEED]), config) if inflate_ego else (1.0, 1.0)
     length, width = ego_length * fl, ego_width * fw
     ego_r = 0.5 * np.hypot(length, width) + PREFILTER_SLACK_M
-    abox = actors.boxes[:, :H]
-    # 1. (frame, actor) pairs within reach of any candidate at that frame.
-    centre = ego.xy.mean(0)  # (H, 2)
-    spread = np.sqrt(((ego.xy - centre) ** 2).sum(-1).max(0))  # (H,)
-    reach = spread + ego_r + 0.5 * np.hypot(abox[..., Box.LENGTH], abox[..., Box.WIDTH])  # (N, H)
-    near = ((abox[..., :2] - centre) ** 2).sum(-1) <= reach**2
-    n_idx, t_idx = np.nonzero(near)  # actor-major, frames ascending
-    if len(n_idx) == 0:
-        return first, last
+    _collision_rows(ego.poses, np.ascontiguousarray(actors.boxes[:, :H]), 0.5 * length, 0.5 * width, ego_r, first, last)
+    return first, last
     # 2. every candidate against the surviving pairs: the exact separating-axis test (the ego's cosines
     # and sines once per (candidate, frame), not per pair).
     pair = abox[n_idx, t_idx]  # (K, 5)

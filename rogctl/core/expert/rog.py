@@ -269,23 +269,27 @@ class RogExpert(PDMLiteExpert):
         H = self.config.plan_horizon
         return rollout_from_states(plan.actors.select(keep), plan.states[keep, :H], rc.validate_inflated_actors, plan.near_lane_change, self.config.inflation)
 
-    def candidates(self, world, plan: NominalPlan) -> tuple[Candidates, float, tuple[float, float]]:
+    def candidates(self, world, plan: NominalPlan, actors: ActorRollout | None = None) -> tuple[Candidates, float, tuple[float, float]]:
         """Alg. 2's plans for this frame: nominal braking, then every lane-valid ``Local-Shift`` of the
         nominal path around the predicted overlap with the responsible actor, at each target speed.
+        ``actors``: :meth:`predicted_actors` of the plan, when the caller has it already.
         Returns ``(candidates, side, (s_from, s_to))``; without a responsible actor only nominal braking."""
         rc = self.rog_config
         o = plan.actor_index
         if o < 0:
             return make_candidates(plan.path, np.zeros((0,) + plan.path.shape), np.zeros(0), []), 0.0, (np.nan, np.nan)
+        actors = self.predicted_actors(plan) if actors is None else actors
         length = world.ego.LENGTH
-        s_first, s_last = self._overlap_arc(plan, o, (length, world.ego.WIDTH))
+        forecast = actors.select(actors.ids == plan.actors.ids[o])  # the responsible actor is always kept
+        s_first, s_last = self._overlap_arc(plan, o, (length, world.ego.WIDTH), forecast)
         half = 0.5 * (length + float(plan.actors.boxes[o, Box.LENGTH]))
         s_from, s_to = s_first - rc.shift_before_m - half, s_last + rc.shift_after_m + half
         weights = shift_weights(plan.cum, s_from, s_to, rc.ease_m)
         offsets = rc.offsets_m
         sides = self._shift_sides(plan, o, s_first)
-        tried = [(side, local_shift(plan.path, weights, offsets, side)) for side in sides]
-        tried = [(side, shifted, lane_valid(world, plan.route_i0, shifted, weights, rc)) for side, shifted in tried]
+        shifted = [local_shift(plan.path, weights, offsets, side) for side in sides]
+        valid = np.split(lane_valid(world, plan.route_i0, np.concatenate(shifted), weights, rc), len(sides))  # both sides in one pass
+        tried = list(zip(sides, shifted, valid))
         tried.sort(key=lambda t: -int(t[2].sum()))  # stable: the side with more lane-valid room first
         # at each offset one candidate per side, so the order is (speed desc, offset asc, side)
         shifted = np.stack([t[1] for t in tried], axis=1).reshape(-1, *plan.path.shape)
@@ -298,10 +302,11 @@ class RogExpert(PDMLiteExpert):
 
     def expand(self, world, plan: NominalPlan) -> Replan:
         """Alg. 2 for this frame's nominal plan (called when PDM-Collision requests an emergency stop)."""
-        cands, side, shift = self.candidates(world, plan)
+        actors = self.predicted_actors(plan)
+        cands, side, shift = self.candidates(world, plan, actors)
         # One batched rollout, one collision check against every predicted actor.
         roll, collides, frame, _ = evaluate_candidates(
-            plan.ego, cands, self.config.plan_horizon, self.state, self.controller, self.predicted_actors(plan),
+            plan.ego, cands, self.config.plan_horizon, self.state, self.controller, actors,
             (world.ego.LENGTH, world.ego.WIDTH), self.rog_config.validate_inflated_ego,
         )
         braking = roll.select([0])
@@ -319,13 +324,12 @@ class RogExpert(PDMLiteExpert):
         base["side"] = float(cands.sides[b])
         return Replan(rttc, True, chosen, float(cands.v_targets[b]), float(cands.offsets_m[b]), roll.select([b]), **base)
 
-    def _overlap_arc(self, plan: NominalPlan, o: int, ego_size: tuple[float, float]) -> tuple[float, float]:
+    def _overlap_arc(self, plan: NominalPlan, o: int, ego_size: tuple[float, float], forecast: ActorRollout) -> tuple[float, float]:
         """Arc lengths on the nominal path of the ego at the first and last predicted overlap with actor o:
-        of nominal braking (the plan's rollout in an emergency stop) against o's forecast as the
+        of nominal braking (the plan's rollout in an emergency stop) against o's ``forecast`` as the
         collision-free test sees it (App. D.3); where braking misses o, of PDM-Collision's forecast; where
         that misses it too, the actor's place on the route."""
-        rc, H = self.rog_config, self.config.plan_horizon
-        forecast = rollout_from_states(plan.actors.select([o]), plan.states[[o], :H], rc.validate_inflated_actors, plan.near_lane_change, self.config.inflation)
+        rc = self.rog_config
         first, last = collision_table(plan.rollout, forecast, *ego_size, rc.validate_inflated_ego, self.config.inflation)
         rollout, (f0, f1) = plan.rollout, (int(first[0, 0]), int(last[0, 0]))
         if f0 < 0:
