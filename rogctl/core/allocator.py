@@ -1,9 +1,10 @@
 """Keep glibc from handing numpy's mid-sized temporaries back to the kernel frame after frame.
 
-A rollout's path tables and collision tables are 50–300 KB arrays, made and freed every frame. glibc
-serves a block above its mmap threshold (128 KB at first, then the largest block freed so far) with a
-fresh mmap, and trims the heap top once twice that is free, so those arrays keep coming back as new,
-zero-filled pages: 0.4–0.6 ms of a 5 ms RoG replanning step here (``benchmarks/rollout.py``). Fixed
+A replanning step's candidate paths and actor forecasts are 50–300 KB arrays, made and freed every
+frame. glibc serves a block above its mmap threshold (128 KB at first, then the largest block freed so
+far) with a fresh mmap, and trims the heap top once twice that is free, so those arrays keep coming
+back as new, zero-filled pages: 0.4–0.6 ms per RoG replanning step when this was measured, before the
+rollout was compiled (``benchmarks/rollout.py``). Fixed
 thresholds — blocks up to 4 MB from the heap, up to 64 MB of free heap kept — keep them in the process.
 Large arrays (datasets, models) still come from their own mmaps and go back on free.
 
