@@ -33,6 +33,7 @@ ego slows below the emergency speed or the actor leaves the field of view.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,7 +42,7 @@ from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig, RogConfig
 from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, path_frame, plan_points, temporal_points
-from rogctl.core.geometry import Box, arc_length, as_complex, as_points, path_headings
+from rogctl.core.geometry import Box, arc_length, as_complex, path_headings, point_along, segment_at
 from rogctl.core.kinematics import State
 from rogctl.core.rollout import ActorRollout, EgoRollout, collision_table, ego_rollout, first_collision, rollout_from_states
 from rogctl.core.sim.fov import in_fov
@@ -64,9 +65,11 @@ def path_normals(path: np.ndarray) -> np.ndarray:
     return np.stack([-np.sin(h), np.cos(h)], axis=-1)
 
 
-def local_shift(path: np.ndarray, weights: np.ndarray, offsets_m: np.ndarray, side: float) -> np.ndarray:
-    """``Local-Shift`` for D offsets at once: ``(D, P, 2)`` = path + side·d·w(s)·n(s) (n = left normal)."""
-    return path[None] + (side * np.asarray(offsets_m))[:, None, None] * (weights[:, None] * path_normals(path))[None]
+def local_shift(path: np.ndarray, weights: np.ndarray, offsets_m: np.ndarray, side: float, normals: np.ndarray | None = None) -> np.ndarray:
+    """``Local-Shift`` for D offsets at once: ``(D, P, 2)`` = path + side·d·w(s)·n(s) (n = left normal,
+    :func:`path_normals` of the path unless given)."""
+    normals = path_normals(path) if normals is None else normals
+    return path[None] + (side * np.asarray(offsets_m))[:, None, None] * (weights[:, None] * normals)[None]
 
 
 def lane_valid(world, route_i0: int, shifted: np.ndarray, weights: np.ndarray, config: RogConfig) -> np.ndarray:
@@ -287,7 +290,8 @@ class RogExpert(PDMLiteExpert):
         weights = shift_weights(plan.cum, s_from, s_to, rc.ease_m)
         offsets = rc.offsets_m
         sides = self._shift_sides(plan, o, s_first)
-        shifted = [local_shift(plan.path, weights, offsets, side) for side in sides]
+        normals = path_normals(plan.path)
+        shifted = [local_shift(plan.path, weights, offsets, side, normals) for side in sides]
         valid = np.split(lane_valid(world, plan.route_i0, np.concatenate(shifted), weights, rc), len(sides))  # both sides in one pass
         tried = list(zip(sides, shifted, valid))
         tried.sort(key=lambda t: -int(t[2].sum()))  # stable: the side with more lane-valid room first
@@ -346,13 +350,17 @@ class RogExpert(PDMLiteExpert):
         """The side (+1 left, −1 right) away from actor o's direction of motion — away from where it
         stands when it hardly moves sideways —, or both when it stands still dead ahead."""
         rc = self.rog_config
-        cum = plan.cum
-        p = as_points(plan.table.point_at(np.array([[s_first]])))[0, 0]
-        i = int(np.clip(np.searchsorted(cum, s_first), 0, len(cum) - 2))
-        d = plan.path[i + 1] - plan.path[i]
-        normal = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9)
-        v_lat = float(plan.actors.velocity[o] @ normal)
-        pos_lat = float((plan.actors.xy[o] - p) @ normal)
+        cum, path = plan.cum, plan.path
+        # one point and one actor, in Python floats: numpy calls on 2-vectors cost more than their sums
+        px, py = point_along(path, cum, s_first, segment_at(cum, s_first))
+        i = min(max(int(np.searchsorted(cum, s_first)), 0), len(cum) - 2)
+        dx, dy = float(path[i + 1, 0] - path[i, 0]), float(path[i + 1, 1] - path[i, 1])
+        norm = max(math.hypot(dx, dy), 1e-9)
+        nx, ny = -dy / norm, dx / norm
+        x, y, _, _, yaw = plan.actors.boxes[o].tolist()
+        speed = float(plan.actors.speed[o])
+        v_lat = speed * math.cos(yaw) * nx + speed * math.sin(yaw) * ny
+        pos_lat = (x - px) * nx + (y - py) * ny
         if abs(v_lat) >= rc.min_lateral_speed_mps:
             return [float(-np.sign(v_lat))]
         if abs(pos_lat) > 0.1:
