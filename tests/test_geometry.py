@@ -76,6 +76,12 @@ def test_precomputed_trig_form_equals_boxes_overlap():
     ego = np.concatenate([pose[..., :2], np.full((B, K, 1), L), np.full((B, K, 1), W), pose[..., 2:]], -1)
     np.testing.assert_array_equal(hit, boxes_overlap(ego, boxes[None]))
     assert 0.1 < hit.mean() < 0.9
+    # the rollout's collision loop calls the same compiled test on one pair at a time
+    for b, k in zip(rng.integers(0, B, 300), rng.integers(0, K, 300)):
+        p, q = pose[b, k], boxes[k]
+        one = obb_apart(float(q[0] - p[0]), float(q[1] - p[1]), np.cos(p[2]), np.sin(p[2]), 0.5 * L, 0.5 * W,
+                        np.cos(q[4]), np.sin(q[4]), 0.5 * q[2], 0.5 * q[3])  # fmt: skip
+        assert (not one) == hit[b, k]
 
 
 @pytest.mark.parametrize("shape", [(), (0,), (5,), (3, 4)])

@@ -340,6 +340,23 @@ def test_collision_table_equals_brute_force_over_every_triple():
     np.testing.assert_array_equal(last, expect_last)
 
 
+def test_collision_table_counts_boxes_touching_corner_to_corner():
+    """Corner contact puts the centres exactly a sum of half-diagonals apart: the bounding-circle
+    filters must let the pair through to the separating-axis test, which calls it touching."""
+    H = 3
+    ego = EgoRollout(np.zeros((2, H, 3)), np.zeros((2, H)), np.zeros((2, H, 3)), np.zeros(4))
+    ego.poses[1, :, 1] = 50.0  # a second candidate far away: the per-frame filter keeps the pair anyway
+    corner = np.array([L, W])  # the actor, same size, diagonally offset by one box at frame 1 only
+    boxes = np.zeros((1, H, 5))
+    boxes[0, :, 2:4] = [L, W]
+    boxes[0, :, :2] = [corner * 3.0, corner, corner * 3.0]
+    actors = ActorRollout(boxes, np.array([7]), np.zeros(1, np.int8), np.zeros((1, H)))
+    first, last = collision_table(ego, actors, L, W, inflate_ego=False)
+    assert bool(boxes_overlap(make_boxes(np.zeros(2), 0.0, L, W), boxes[0, 1]))
+    np.testing.assert_array_equal(first, [[1], [-1]])
+    np.testing.assert_array_equal(last, [[1], [-1]])
+
+
 def constructed_rollouts():
     """Two candidates along +x at 10 m/s (frame k at x = 0.5·(k+1)), the second 3.5 m to the left."""
     H = 40

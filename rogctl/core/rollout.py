@@ -410,23 +410,6 @@ def collision_table(
     ego_r = 0.5 * np.hypot(length, width) + PREFILTER_SLACK_M
     _collision_rows(ego.poses, np.ascontiguousarray(actors.boxes[:, :H]), 0.5 * length, 0.5 * width, ego_r, first, last)
     return first, last
-    # 2. every candidate against the surviving pairs: the exact separating-axis test (the ego's cosines
-    # and sines once per (candidate, frame), not per pair).
-    pair = abox[n_idx, t_idx]  # (K, 5)
-    yaw = ego.poses[..., 2]
-    hit = ~obb_apart(
-        pair[:, Box.X] - ego.poses[:, t_idx, 0], pair[:, Box.Y] - ego.poses[:, t_idx, 1],
-        np.cos(yaw)[:, t_idx], np.sin(yaw)[:, t_idx], 0.5 * length, 0.5 * width,
-        np.cos(pair[:, Box.YAW]), np.sin(pair[:, Box.YAW]), 0.5 * pair[:, Box.LENGTH], 0.5 * pair[:, Box.WIDTH],
-    )  # (B, K)  # fmt: skip
-    # 3. per actor: first and last overlapping frame (pairs are grouped by actor).
-    starts = np.flatnonzero(np.r_[True, n_idx[1:] != n_idx[:-1]])
-    cols = n_idx[starts]
-    f = np.minimum.reduceat(np.where(hit, t_idx, H), starts, axis=1)
-    l = np.maximum.reduceat(np.where(hit, t_idx, -1), starts, axis=1)
-    first[:, cols] = np.where(f < H, f, -1)
-    last[:, cols] = l
-    return first, last
 
 
 def first_collision(
