@@ -62,7 +62,7 @@ def pid_update(window: np.ndarray, total: float, count: int, error: float, kp: f
 @njit(cache=True, error_model="numpy")
 def _pid_rows(window, total, count, error, kp, ki, kd):
     out, total = np.empty(len(error)), total.copy()
-    new_count = count
+    new_count = min(count + 1, window.shape[1])  # also for an empty batch
     for b in range(len(error)):
         out[b], total[b], new_count = pid_update(window[b], total[b], count, error[b], kp, ki, kd)
     return out, total, new_count
@@ -149,7 +149,7 @@ def lateral_update(path, cum, x, y, yaw, speed, move, hint, window, total, count
 def _lateral_rows(paths, cum, rows, xy, yaw, speed, hint, window, total, count, params):
     B = len(rows)
     steer, total, seg = np.empty(B), total.copy(), np.empty(B, dtype=np.int64)
-    new_count = count
+    new_count = min(count + 1, window.shape[1])  # also for an empty batch
     for b in range(B):
         g = rows[b]
         steer[b], total[b], new_count, seg[b] = lateral_update(
@@ -213,7 +213,7 @@ def longitudinal_update(speed, desired, brake_below, window, total, count, param
 def _longitudinal_rows(speed, desired, brake_below, window, total, count, params):
     B = len(speed)
     throttle, brake, total = np.empty(B), np.empty(B), total.copy()
-    new_count = count
+    new_count = min(count + 1, window.shape[1])  # also for an empty batch
     for b in range(B):
         throttle[b], brake[b], total[b], new_count = longitudinal_update(speed[b], desired[b], brake_below, window[b], total[b], count, params)
     return throttle, brake, total, new_count
