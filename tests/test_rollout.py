@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rogctl.core.control import DrivingController
-from rogctl.core.geometry import arc_length, boxes_overlap, make_boxes
+from rogctl.core.geometry import PathTable, arc_length, boxes_overlap, make_boxes
 from rogctl.core.kinematics import EGO_PARAMS, actor_step, ego_speed_step, ego_step
 from rogctl.core.rollout import (
     ActorRollout,
@@ -19,7 +19,6 @@ from rogctl.core.rollout import (
     ego_rollout,
     first_collision,
     forecast_actor_states,
-    rollout_table,
 )
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 from rogctl.core.sim.scenarios import build_scenario
@@ -202,7 +201,7 @@ def test_shared_paths_equal_repeated_paths():
 
 
 def test_a_tabulated_path_rolls_out_and_steers_like_its_points():
-    """One rollout_table per frame — the experts' plan — gives the rollouts and the deployed controller's
+    """One PathTable per frame — the experts' plan — gives the rollouts and the deployed controller's
     controls exactly what the raw path gives, whichever uses the table first."""
     controller = DrivingController()
     path = curved()[:900]
@@ -212,7 +211,7 @@ def test_a_tabulated_path_rolls_out_and_steers_like_its_points():
     raw = ego_rollout(state, path[None], v, 50, path_index=index)
     u_raw, _ = controller.controls(state[None], path[None], np.array([10.0]), cs)
     for rollout_first in (True, False):
-        table = rollout_table(path[None])
+        table = PathTable(path[None])
         if not rollout_first:
             u, _ = controller.controls(state[None], table, np.array([10.0]), cs)
         tab = ego_rollout(state, table, v, 50, path_index=index)

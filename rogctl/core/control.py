@@ -168,10 +168,6 @@ class LateralController:
     def initial_state(self, batch: int) -> PIDState:
         return PIDState.zeros(batch, self.params.window)
 
-    def lookahead_m(self, speed_mps: np.ndarray) -> np.ndarray:
-        p = self.params
-        return lookahead(np.asarray(speed_mps, dtype=np.float64), p.speed_scale, p.speed_offset, float(p.min_points), float(p.max_points), p.spacing_m)
-
     def step(self, paths: PathTable, xy: np.ndarray, yaw: np.ndarray, speed: np.ndarray, state: PIDState, hint: np.ndarray | None = None):
         """:func:`lateral_update` for B vehicles, vehicle b on the path of query b of ``paths``.
 

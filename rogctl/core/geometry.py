@@ -169,13 +169,8 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
 def arc_length(path: np.ndarray) -> np.ndarray:
     """Cumulative arc length ``(..., P)`` of polylines ``(..., P, 2)``, starting at 0."""
     d = np.diff(path, axis=-2)
-    return _cumulative_length(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
-
-
-def _cumulative_length(len2: np.ndarray) -> np.ndarray:
-    """``(..., P)`` arc lengths, starting at 0, from squared segment lengths ``(..., P − 1)``."""
-    cum = np.zeros(len2.shape[:-1] + (len2.shape[-1] + 1,))
-    np.cumsum(np.sqrt(len2), axis=-1, out=cum[..., 1:])
+    cum = np.zeros(d.shape[:-2] + (d.shape[-2] + 1,))
+    np.cumsum(np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]), axis=-1, out=cum[..., 1:])
     return cum
 
 
@@ -360,13 +355,17 @@ class PathTable:
         dist = np.abs(ap - np.minimum(np.maximum(q.real, 0.0), 1.0) * ab)
         return np.where(q.imag < 0.0, -dist, dist)
 
-    def point_at(self, s: np.ndarray) -> np.ndarray:
-        """Complex points at arc lengths ``s (B, ...)`` [m] along the queries' paths; before the start and
-        past the end the paths extend along their end segments."""
+    def points_along(self, s: np.ndarray) -> np.ndarray:
+        """Points ``(B, ..., 2)`` at arc lengths ``s (B, ...)`` [m] along the queries' paths; before the start
+        and past the end the paths extend along their end segments."""
         s = np.asarray(s, dtype=np.float64)
         flat = np.ascontiguousarray(s.reshape(len(self.rows), int(np.prod(s.shape[1:]))))
-        out = _points_at_rows(self.paths, self.cum, self.rows, flat)
-        return (out[..., 0] + 1j * out[..., 1]).reshape(s.shape)
+        return _points_at_rows(self.paths, self.cum, self.rows, flat).reshape(s.shape + (2,))
+
+    def point_at(self, s: np.ndarray) -> np.ndarray:
+        """:meth:`points_along` as complex numbers x + iy ``(B, ...)``."""
+        out = self.points_along(s)
+        return out[..., 0] + 1j * out[..., 1]
 
 
 def project_on_path(path: np.ndarray, points: np.ndarray, cum: np.ndarray | None = None):
@@ -393,9 +392,7 @@ def interpolate_path(path: np.ndarray, s: np.ndarray, cum: np.ndarray | None = N
     Beyond the end the path is extended along its last segment, so look-ahead points never collapse
     onto the final point (a controller aiming at a fixed end point would swerve).
     """
-    table = PathTable(path, cum)
-    s = np.asarray(s, dtype=np.float64)
-    return _points_at_rows(table.paths, table.cum, table.rows, np.ascontiguousarray(s.reshape(len(table.rows), s.shape[-1])))
+    return PathTable(path, cum).points_along(s)
 
 
 def resample_path(path: np.ndarray, spacing: float, length: float | None = None) -> np.ndarray:

@@ -106,13 +106,6 @@ class EgoRollout:
         return EgoRollout(self.poses[:, :horizon], self.speeds[:, :horizon], self.controls[:, :horizon], self.initial_state)
 
 
-def rollout_table(paths: np.ndarray, cum: np.ndarray | None = None) -> PathTable:
-    """``paths (G, P, 2)`` for :func:`ego_rollout` (pass it as ``paths``). One table per frame can serve a
-    plan's rollouts, the deployed controller (:meth:`~rogctl.core.control.DrivingController.controls`)
-    and its path points (:meth:`PathTable.point_at`): the arc lengths are computed once then."""
-    return PathTable(paths, cum)
-
-
 @njit(cache=True, error_model="numpy")
 def _rollout_rows(paths, cum, path_index, hint, state, v_targets, allow_brake, horizon, lat_window, lat_total, lat_count,
                   lon_window, lon_total, lon_count, brake_below, dt, lat_params, lon_params, ego_params):  # fmt: skip
@@ -163,7 +156,8 @@ def ego_rollout(
         state: ``(4,)`` the ego's current x, y, yaw, speed.
         paths: ``(B, P, 2)`` candidate paths, world frame (P ≥ 2) — or ``(G, P, 2)`` shared paths when
             ``path_index (B,)`` says which path each candidate follows — or those paths in a
-            :class:`PathTable` (:func:`rollout_table`).
+            :class:`PathTable` (one per frame serves the plan's rollouts, the deployed controller and
+            its path points, with the arc lengths computed once).
         v_targets: ``(B,)`` (or scalar) target speeds [m/s].
         horizon: H frames.
         controller_state: the sim ego's controller windows (batch 1); every candidate continues where

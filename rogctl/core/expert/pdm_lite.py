@@ -35,7 +35,7 @@ import numpy as np
 from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig
-from rogctl.core.geometry import Box, PathTable, arc_length, as_complex, as_points, boxes_overlap, to_local, wrap_angle
+from rogctl.core.geometry import Box, PathTable, arc_length, as_complex, boxes_overlap, to_local, wrap_angle
 from rogctl.core.kinematics import DT_S, EGO_PARAMS, State
 from rogctl.core.rollout import (
     EgoRollout,
@@ -44,7 +44,6 @@ from rogctl.core.rollout import (
     ego_rollout,
     forecast_actor_states,
     rollout_from_states,
-    rollout_table,
 )
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 from rogctl.core.sim.lanes import lane_coordinates
@@ -228,7 +227,7 @@ class NominalPlan:
     """Everything PDM-Lite decided this frame; RoG reuses it.
 
     path: ``(P, 2)`` nominal path, world frame, at 0.1 m (route points ``route_i0 …``) · cum: ``(P,)`` ·
-    table: the path tabulated once for the frame (:func:`~rogctl.core.rollout.rollout_table`: projections,
+    table: the path tabulated once for the frame (a :class:`~rogctl.core.geometry.PathTable`: projections,
     rollouts, geo and the controls) ·
     s_ego: the ego's arc length on it · actors: the actors considered (mask and detection radius) ·
     where: their :class:`RouteActors` · states: ``(N, H_plan, 4)`` their forecast · speed_cap: min(limit,
@@ -270,13 +269,13 @@ def plan_points(table: PathTable, s_ego: float, pose: np.ndarray, config: PDMLit
     """``geo``: ``(10, 2)`` points at 2 … 20 m of arc length past the ego's projection ``s_ego`` on the path
     of ``table`` (one query; extended straight past its end), ego frame."""
     s = s_ego + config.geo_spacing_m * np.arange(1, config.plan_points + 1)
-    return to_local(as_points(table.point_at(s[None]))[0], pose)
+    return to_local(table.points_along(s[None])[0], pose)
 
 
 def path_frame(path: np.ndarray, ego: np.ndarray) -> tuple[np.ndarray, PathTable, float]:
     """A frame's path ``(P, 2)`` prepared once: ``(cum (P,), table, the ego's arc length on it)``."""
     cum = arc_length(path)
-    table = rollout_table(path[None], cum[None])
+    table = PathTable(path[None], cum[None])
     s, _ = table.project(as_complex(ego[None, :2]))
     return cum, table, float(s[0])
 
