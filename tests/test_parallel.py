@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib.util
 import multiprocessing as mp
 import os
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ class Square:
     fail_on: tuple[int, ...] = ()
     die_on: tuple[int, ...] = ()
     sleep_s: float = 0.0
+    report_pid: bool = False  # return the worker's pid instead
 
     def __call__(self, x: int) -> int:
         time.sleep(self.sleep_s)
@@ -39,12 +41,12 @@ class Square:
             os._exit(3)
         if x in self.fail_on:
             raise ValueError(f"route {x} is broken\nsecond line")
-        return x * x
+        return os.getpid() if self.report_pid else x * x
 
 
 @pytest.fixture
 def ray_sees_tests(monkeypatch):
-    """Ray workers import this module by name: put the tests folder on their path (spawn does it by itself)."""
+    """Ray workers import this module by name: put the tests folder on their path (the pool's workers get it from the pool)."""
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]))
 
 
@@ -128,6 +130,67 @@ def test_interrupt_stops_the_pool_workers():
         run_tasks(Square(sleep_s=2.0), range(8), key=str, on_result=interrupt, workers=2)
     assert time.perf_counter() - started < 15.0  # did not wait for the queued routes
     assert mp.active_children() == []
+
+
+@dataclass(frozen=True)
+class WorkerStart:
+    """A picklable task: what the worker process that runs it has loaded, its pid and directory."""
+
+    def __call__(self, x: int) -> dict:
+        time.sleep(0.2)  # both workers get one
+        warmup = sys.modules.get("rogctl.core.warmup")
+        return {"warmed": getattr(warmup, "WARMED", None), "scipy.signal": "scipy.signal" in sys.modules, "pid": os.getpid(), "cwd": os.getcwd()}
+
+
+def test_pool_workers_start_warmed_up_in_the_callers_directory(tmp_path, monkeypatch):
+    """The workers fork from the forkserver after its warm-up (core/warmup.py): the route stages'
+    modules and kernels loaded, scipy.signal imported — and run in the directory the caller is in now,
+    not where the server started."""
+    monkeypatch.chdir(tmp_path)
+    results, failures = fan_out(WorkerStart(), range(2), workers=2)
+    assert failures == []
+    assert [r["warmed"] for r in results.values()] == [True, True]
+    assert all(r["scipy.signal"] for r in results.values())
+    assert len({r["pid"] for r in results.values()}) == 2 and {r["cwd"] for r in results.values()} == {str(tmp_path)}
+
+
+_KILLED_PARENT = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+from test_parallel import Square
+from rogctl.core.parallel import run_tasks
+
+def report(key, pid):
+    print(pid, flush=True)
+
+run_tasks(Square(sleep_s=0.5, report_pid=True), range(20), key=str, on_result=report, workers=2)
+"""
+
+
+def test_pool_workers_exit_when_their_parent_is_killed():
+    """A SIGKILLed stage leaves no workers running routes nobody will write: they watch their parent
+    (the forkserver, which exits with the process that started it)."""
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED_PARENT, str(Path(__file__).parent)], stdout=subprocess.PIPE, text=True)
+    pids = set()
+    while len(pids) < 2:  # both workers have finished a task
+        line = proc.stdout.readline()
+        assert line, "the stage ended before both workers ran a task"
+        pids.add(int(line))
+    proc.kill()
+    proc.wait()
+    deadline = time.perf_counter() + 15.0
+    while any(alive(pid) for pid in pids) and time.perf_counter() < deadline:
+        time.sleep(0.2)
+    assert not any(alive(pid) for pid in pids), "a worker outlived its killed parent"
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie no one has reaped yet does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
 
 
 @pytest.mark.parametrize(

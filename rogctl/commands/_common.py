@@ -105,6 +105,16 @@ def print_failed_routes(failures) -> None:
     err_console.print(table)
 
 
+def start_route_workers(workers: int | None, backend: str) -> None:
+    """Start the process pool's forkserver (core/parallel.py) first thing in a route-stage command: its
+    warm-up (:mod:`rogctl.core.warmup`, ~3–4 s of CPU here) then runs while the command imports, checks
+    its inputs and estimates the routes' costs, and every worker forks from it warm."""
+    from rogctl.core.parallel import default_workers, start_worker_server
+
+    if backend == "local" and (workers or default_workers()) > 1:
+        start_worker_server()
+
+
 BackendOption = typer.Option("local", "--backend", help="local (process pool of --workers) or ray (needs the rogctl[ray] extra).")
 AddressOption = typer.Option(None, "--address", help="Ray cluster address for --backend ray (default: start a local Ray instance of --workers CPUs; a cluster of yours runs routes at full speed when started with RAY_worker_niceness=0).")
 

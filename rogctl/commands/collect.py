@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers
 
 
 def collect(
@@ -31,6 +31,7 @@ def collect(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
 ) -> None:
     """Collect labelled samples on the train routes: pre-training (--driver expert) or DAgger (--trigger)."""
+    start_route_workers(workers, backend)
     from rogctl.core.collect import CollectConfig, DaggerConfig, run_collect_dagger, run_collect_expert
     from rogctl.core.dataset import ShardStore
     from rogctl.core.driver import EXPERT_DRIVERS

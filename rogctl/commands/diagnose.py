@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers
 
 PAPER = {("pre-takeover", 20): 43.18, ("pre-takeover", 40): 29.58, ("post-takeover", 40): 0.47}
 
@@ -26,6 +26,7 @@ def diagnose(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
 ) -> None:
     """Collision-triggered PDM-Lite takeovers; roll out every window frame's plan and count collisions."""
+    start_route_workers(workers, backend)
     from rogctl.core.dataset import ShardStore
     from rogctl.core.diagnose import DiagnoseConfig, run_diagnose
     from rogctl.core.parallel import check_backend, default_workers

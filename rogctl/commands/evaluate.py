@@ -8,7 +8,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, progress_bar, print_failed_routes, refuse_overwrite
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, progress_bar, refuse_overwrite, start_route_workers
 
 
 def evaluate(
@@ -26,6 +26,7 @@ def evaluate(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
 ) -> None:
     """Drive every route of a benchmark and score it with the leaderboard's rules."""
+    start_route_workers(workers, backend)
     from rogctl.core.driver import driver_name, make_driver
     from rogctl.core.evaluate import EvalConfig, run_evaluate, summarize_routes
     from rogctl.core.parallel import check_backend, default_workers

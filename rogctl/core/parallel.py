@@ -5,7 +5,8 @@ items; results come back to the parent, which alone writes shards (one writer, n
 shards and the assembled artifact are the same whatever runs the tasks:
 
 - ``backend="local"``, ``workers=1``: in this process (no pickling, easy debugging);
-- ``backend="local"``, ``workers=N``: a spawn-started process pool of N workers;
+- ``backend="local"``, ``workers=N``: a pool of N worker processes, forked from a forkserver that
+  imports (and for route stages warms up) once for all of them (:func:`start_worker_server`);
 - ``backend="ray"``: Ray tasks of one CPU each, on a local Ray instance of ``workers`` CPUs started
   for the run, or on the cluster at ``address`` (optional extra ``rogctl[ray]``).
 
@@ -19,7 +20,9 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import multiprocessing.forkserver as _forkserver
 import os
+import select
 import signal
 import socket
 import threading
@@ -35,8 +38,11 @@ from typing import Any
 from rogctl.core.allocator import tune_malloc
 
 BACKENDS = ("local", "ray")
+#: What the pool's forkserver imports before it forks a worker: the route stages' modules and a warm-up
+#: of their compiled kernels (:mod:`rogctl.core.warmup`).
+WORKER_PRELOAD = ("rogctl.core.warmup",)
 RAY_INSTALL_HINT = "install the ray extra: pip install rogctl[ray]"
-#: How often a pool worker checks that its parent is still alive [s].
+#: How often a pool worker checks that its parent is still alive, where it cannot wait on a pidfd [s].
 _PARENT_POLL_S = 1.0
 #: How long to try a Ray ``--address`` before giving up [s] (ray.init itself retries for minutes).
 _RAY_CONNECT_TIMEOUT_S = 10.0
@@ -115,7 +121,8 @@ def run_tasks(
         return []
     pool = None
     if backend == "local" and workers > 1 and len(items) > 1:
-        # start the workers first: they import the task's modules while the costs are estimated here
+        # start the workers first: they unpickle the task (importing what the forkserver did not)
+        # while the costs are estimated here
         pool = _new_pool(min(workers, len(items)))
         for _ in range(min(workers, len(items))):
             pool.submit(_warm, task)
@@ -160,18 +167,54 @@ def _worker_init(parent_pid: int) -> None:
     """Pool workers leave Ctrl-C to the parent (which stops them) and exit when the parent is gone
     (a SIGKILLed parent would otherwise leave them running routes nobody will write)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with, args=(parent_pid,), name="rogctl-parent-watch", daemon=True).start()
 
-    def watch() -> None:
-        while os.getppid() == parent_pid:
+
+def _exit_with(pid: int) -> None:
+    """Block until process ``pid`` ends, then end this one.
+
+    The worker's own parent is the forkserver, which outlives the process that started it as long as
+    a worker holds the end of its liveness pipe that each forked child inherits — so ``pid`` is
+    watched itself: through a pidfd where the kernel has them (Linux ≥ 5.3), else by polling."""
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        while _pid_alive(pid):
             threading.Event().wait(_PARENT_POLL_S)
-        os._exit(1)
+    else:
+        select.select([fd], [], [])
+    os._exit(1)
 
-    threading.Thread(target=watch, name="rogctl-parent-watch", daemon=True).start()
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)  # signal 0: only whether it exists (PermissionError: it does, another user's)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    return True
+
+
+def start_worker_server() -> None:
+    """Start the process pool's forkserver now (the first pool starts it otherwise); a no-op while it runs.
+
+    The pool's workers are forked from that one server process, not spawned: they start with what it
+    imported before its first fork — :data:`WORKER_PRELOAD`, which also loads the compiled kernels —
+    instead of each importing it again (3.5–5 s of CPU per worker here: :mod:`rogctl.core.warmup`).
+    Not forked from this process: its threads (a progress bar's, torch's) make a plain fork unsafe;
+    the server has none of them. The route stages' commands start it first thing, so that it warms
+    up while they prepare the run. A forked worker begins as the server was, and takes this process's
+    working directory and ``sys.path`` as a spawned one would (multiprocessing's preparation data), but
+    not its environment variables, which are the server's from its start.
+    """
+    mp.set_forkserver_preload(["__main__", *WORKER_PRELOAD])  # __main__ as spawn does: tasks defined there unpickle
+    _forkserver.ensure_running()  # (re)starts it unless it runs
 
 
 def _new_pool(workers: int) -> ProcessPoolExecutor:
-    # spawn, not fork: fork is unsafe with torch's threads.
-    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_worker_init, initargs=(os.getpid(),))
+    start_worker_server()
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("forkserver"), initializer=_worker_init, initargs=(os.getpid(),))
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:

@@ -1,0 +1,54 @@
+"""What a fresh process pays before its first route runs at full speed, paid once for all pool workers.
+
+The process pool (core/parallel.py) forks its workers from a forkserver that imports this module
+first, so each worker starts with the route stages' modules imported and the compiled kernels loaded.
+A spawned worker paid all of it itself, 3.5–5 s of CPU on this 2-core machine (importing the module
+in a fresh process: 4.5–5.1 s), against a quick ``id`` benchmark's ~23 s of routes per worker:
+
+- importing rogctl, highway-env and numba: ~0.7 s;
+- numba's first call: ~0.75 s (it imports its numpy registries, scipy.linalg among them, and loads
+  each kernel's cached machine code);
+- scipy.signal, for the first route's comfort score: ~1.7 s (scipy 1.17 parses the docstrings of its
+  functions at import);
+- the first scenes and frames.
+
+The route stages' commands start the forkserver first thing (``start_route_workers``), so that in a
+``rogctl`` run this overlaps the parent's own start-up (imports, input checks, route cost estimates);
+in a process that runs several stages (tests, notebooks) every later pool forks from the warm server.
+
+Importing the module does the warm-up: both experts drive :data:`WARMUP_FRAMES` frames of one quick
+``id`` route and are scored. It is best effort: an error here is the worker's to report on the route
+that meets it, so it is not raised here (where it would stop the forkserver, and with it every pool
+of the process).
+"""
+
+from __future__ import annotations
+
+#: Modules that route stages' tasks pickle by reference (imported, not only warmed up).
+STAGE_MODULES = ("rogctl.core.evaluate", "rogctl.core.collect", "rogctl.core.diagnose")
+WARMUP_SCENARIO = "junction_turn"  # one of the cheapest scenes to build
+WARMUP_FRAMES = 8  # enough for the comfort score's Savitzky-Golay filter (window 7): scipy.signal, ~1 s
+
+
+def warm_up() -> bool:
+    """Import the route stages and drive :data:`WARMUP_FRAMES` frames with each expert. True if it ran."""
+    import importlib
+
+    try:
+        for name in STAGE_MODULES:
+            importlib.import_module(name)
+        from rogctl.core.driver import EXPERT_DRIVERS
+        from rogctl.core.evaluate import evaluate_route
+        from rogctl.core.sim.benchmarks import benchmark_routes
+        from rogctl.profiles import load_profile
+
+        spec = next(s for s in benchmark_routes("id", load_profile("quick")) if s.scenario == WARMUP_SCENARIO)
+        for driver in EXPERT_DRIVERS:
+            evaluate_route(spec, driver, WARMUP_FRAMES)
+    except Exception:  # noqa: BLE001 — best effort, see the module docstring
+        return False
+    return True
+
+
+#: Whether the warm-up of this process ran (False: it raised; the worker then warms up on its first route).
+WARMED = warm_up()
