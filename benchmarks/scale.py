@@ -1,18 +1,20 @@
-"""Fan-out speed (DESIGN §12): routes/s of ``evaluate`` on the quick ``id`` benchmark with 1 and 2 local
-workers and with Ray on 2 CPUs, in one run, and what the paper profile costs on 2, 32 and 256 cores.
+"""Fan-out speed (DESIGN §12): routes/s of ``rogctl evaluate`` on the quick ``id`` benchmark with 1 and 2
+local workers and with Ray on 2 CPUs, in one run, and what the paper profile costs on 2, 32 and 256 cores.
 
-Targets (issue): ≥ 1.8× routes/s from 1 to 2 workers; Ray within 15 % of the local pool. Every run
-pays its own start-up (process pool or Ray instance), as a user does — ``ray_2`` starts and stops a
-local Ray instance (``ray.init`` starts five Python processes — dashboard, autoscaler monitor, log
-monitor, two raylet agents — and polls for the raylet once a second: 2.2–3.2 s on this 2-core machine
-when raw highway-env stepped at 57 fps, 4.4–6.2 s when it stepped at 15; the first route starts
-0.7–1 s after that and the stop takes ≈ 0.45 s, against 15–60 s of routes),
-``ray_2_warm`` joins one started before the clock runs, as ``--address`` joins a running cluster
-(its ``ray.init`` and ``ray.shutdown`` are timed: Ray's fixed cost); all runs must write byte-identical
-data (provenance and the ``wall_s`` timing column aside). ``cpu_scaling_control`` is what two CPU-bound
-processes got from this machine's two cores just before and just after the runs (2.0 when both are
-free): a gauge of the machine then, not a bound on the runs in between (one run gave ×1.95 between
-controls of 1.57 and 1.69).
+Targets (issue): ≥ 1.8× routes/s from 1 to 2 workers; Ray within 15 % of the local pool. Each run is
+one ``rogctl evaluate`` process, timed from its start to its exit, as a user runs it: every
+configuration pays its own start-up — the imports and the first route's warm-up (the compiled kernels,
+scipy; :mod:`rogctl.core.warmup`) in the process itself with 1 worker, in the pool's forkserver with
+2, and ``ray_2`` starts and stops a local Ray instance (``ray.init`` starts five Python processes —
+dashboard, autoscaler monitor, log monitor, two raylet agents — and waits on the raylet: 4–5 s on this
+2-core machine). ``ray_2_warm`` joins an instance started before the clock runs (``--address``, as on a
+running cluster); that instance's ``ray.init`` and ``ray.shutdown`` are timed: Ray's fixed cost. (The
+runs used to be ``run_evaluate`` calls in this one process: the 1-worker run then reused the process
+the run before had warmed up, while the pool's workers started cold, so the pool was charged a
+start-up the 1-worker run did not pay.) All runs must write byte-identical data (provenance and
+the ``wall_s`` timing column aside). ``cpu_scaling_control`` is what two CPU-bound processes got from
+this machine's two cores just before and just after the runs (2.0 when both are free): a gauge of the
+machine then, not a bound on the runs in between.
 ``speedup_1_to_2_parts`` says where a speedup below 2 comes from (:func:`speedup_parts`): routes that
 drove slower with both workers busy than alone, or workers idle at start-up and in the tail.
 
@@ -46,11 +48,8 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rogctl.core.allocator import tune_malloc
-from rogctl.core.evaluate import EvalConfig, run_evaluate
 from rogctl.core.parallel import start_local_ray
 from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
-from rogctl.core.sim.world import WorldConfig
 from rogctl.profiles import load_profile
 
 DRIVER = "pdm_lite"
@@ -73,17 +72,19 @@ def _data_bytes(path: Path) -> bytes:
     return sink.getvalue().to_pybytes()
 
 
-def timed_evaluate(out: Path, profile: dict, workers: int, backend: str = "local") -> tuple[float, list[dict]]:
-    """Wall seconds of one whole ``run_evaluate`` (start-up included) and its route rows."""
-    # as `rogctl evaluate` runs it: no frame cap, the route's time budget ends it
-    cfg = EvalConfig(benchmark=BENCHMARK, driver=DRIVER, out=out, profile=profile, workers=workers, backend=backend,
-                     max_frames=10**9, world=WorldConfig(ego_noise=float(profile["world"]["ego_noise"])))
+def timed_evaluate(out: Path, workers: int, backend: str = "local", address: str | None = None) -> tuple[float, dict[str, float]]:
+    """Wall seconds of one ``rogctl evaluate`` process, start to exit, and its routes' wall seconds in
+    the workers (route id → s, from the artifact's provenance)."""
+    # as a user runs it: no frame cap, the route's time budget ends it
+    cmd = [sys.executable, "-m", "rogctl.cli", "evaluate", "--driver", DRIVER, "--benchmark", BENCHMARK, "--profile", "quick",
+           "--workers", str(workers), "--backend", backend, "--out", str(out)]
+    cmd += ["--address", address] if address else []
     t0 = time.perf_counter()
-    result = run_evaluate(cfg)
+    proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    if result.failures:
-        raise RuntimeError(f"{len(result.failures)} route(s) failed, e.g. {result.failures[0].key}: {result.failures[0].error}")
-    return wall, result.routes
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd[2:])} failed (exit code {proc.returncode}): {proc.stderr.strip()[-500:]}")
+    return wall, json.loads(pq.read_schema(out).metadata[b"rogctl.provenance"])["route_wall_s"]
 
 
 _BURN = "import time; t = time.perf_counter(); x = sum(i * i % 7 for i in range(8_000_000)); print(time.perf_counter() - t)"
@@ -101,15 +102,15 @@ def cpu_scaling_control() -> float:
 @contextmanager
 def running_ray(workers: int, start_s: list[float], stop_s: list[float]):
     """A local Ray instance of ``workers`` CPUs — the one rogctl itself would start — for the ``with``
-    block, started before it and stopped after it; appends the seconds of ``ray.init`` and
-    ``ray.shutdown`` to ``start_s`` and ``stop_s``."""
+    block, which gets its address; appends the seconds of ``ray.init`` and ``ray.shutdown`` to
+    ``start_s`` and ``stop_s``."""
     import ray
 
     t0 = time.perf_counter()
     start_local_ray(ray, workers)
     start_s.append(time.perf_counter() - t0)
     try:
-        yield
+        yield ray.get_runtime_context().gcs_address
     finally:
         t0 = time.perf_counter()
         ray.shutdown()
@@ -158,14 +159,13 @@ def paper_estimate(per_route_s: float, longest_route_s: float, efficiency: float
 
 
 def main(rounds: int = ROUNDS) -> dict:
-    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
     profile = load_profile("quick")
     n_routes = len(benchmark_routes(BENCHMARK, profile))
     runs = [("local_1", 1, "local"), ("local_2", 2, "local")]
     has_ray = importlib.util.find_spec("ray") is not None
     if has_ray:
         runs += [("ray_2", 2, "ray"), ("ray_2_warm", 2, "ray")]
-    done = {name: [] for name, _, _ in runs}  # name → (wall [s], route rows) of each round's run
+    done = {name: [] for name, _, _ in runs}  # name → (wall [s], route seconds) of each round's run
     ray_start_s, ray_stop_s = [], []  # the warm instance's ray.init and ray.shutdown, timed around its run
     first_data, identical = None, True  # every run's data against the first run's
     load_before = os.getloadavg()[0]  # other processes on the machine skew every timing
@@ -174,8 +174,8 @@ def main(rounds: int = ROUNDS) -> dict:
         for round_ in range(rounds):
             for name, workers, backend in runs:
                 out = Path(tmp) / f"{name}_{round_}.parquet"
-                with running_ray(workers, ray_start_s, ray_stop_s) if name == "ray_2_warm" else nullcontext():
-                    done[name].append(timed_evaluate(out, profile, workers, backend))
+                with running_ray(workers, ray_start_s, ray_stop_s) if name == "ray_2_warm" else nullcontext() as address:
+                    done[name].append(timed_evaluate(out, workers, backend, address))
                 data = [_data_bytes(out.with_name(out.stem + suffix + ".parquet")) for suffix in ("", ".events", ".frames")]
                 first_data = first_data or data
                 identical = identical and data == first_data
@@ -185,11 +185,11 @@ def main(rounds: int = ROUNDS) -> dict:
     walls = {name: wall for name, (wall, _) in fastest.items()}
     rps = {name: n_routes / wall for name, wall in walls.items()}
     speedup = rps["local_2"] / rps["local_1"]
-    route_s = [r["wall_s"] for r in fastest["local_1"][1]]
+    route_s = list(fastest["local_1"][1].values())
 
-    def driving_s(rows) -> float:
+    def driving_s(route_wall_s: dict[str, float]) -> float:
         """A run's summed route time in the workers [s]."""
-        return sum(r["wall_s"] for r in rows)
+        return sum(route_wall_s.values())
 
     def per_round(base: str, other: str) -> list[float]:
         """Routes/s of ``other`` over ``base``, round by round."""
@@ -206,7 +206,7 @@ def main(rounds: int = ROUNDS) -> dict:
         "wall_s": {name: round(w, 2) for name, w in walls.items()},  # the fastest run of each
         "wall_s_every_round": {name: [round(w, 2) for w in ws] for name, ws in all_walls.items()},
         # the routes' own driving time in the workers; wall − route_s / workers ≈ start-up + tail
-        "route_s_every_round": {name: [round(driving_s(rows), 2) for _, rows in ds] for name, ds in done.items()},
+        "route_s_every_round": {name: [round(driving_s(r), 2) for _, r in ds] for name, ds in done.items()},
         "routes_per_s": {name: round(r, 4) for name, r in rps.items()},
         "speedup_1_to_2": round(speedup, 3),
         "speedup_1_to_2_every_round": per_round("local_1", "local_2"),
