@@ -81,6 +81,16 @@ def test_same_command_twice_gives_identical_artifacts(study, tmp_path):
         assert pl.read_parquet(study / f"eval_pre.{sibling}.parquet").equals(pl.read_parquet(tmp_path / f"again.{sibling}.parquet"))
 
 
+def test_student_stages_on_the_pool_match_one_worker(study, tmp_path):
+    """The student's stages on two pool workers (torch first imported in workers forked from the
+    forkserver, which never imports it) write the data one in-process worker wrote."""
+    rogctl("evaluate", "--driver", study / "pretrained.pt", "--benchmark", "id", "--profile", TINY, "--workers", 2, "--out", tmp_path / "eval.parquet")
+    assert pl.read_parquet(study / "eval_pre.parquet").drop("wall_s").equals(pl.read_parquet(tmp_path / "eval.parquet").drop("wall_s"))
+    rogctl("collect", "--trigger", "solvability", "--model", study / "pretrained.pt", "--profile", TINY, "--workers", 2, "--out", tmp_path / "solv.parquet")
+    for sibling in ("", ".takeovers"):
+        assert pl.read_parquet(study / f"solv{sibling}.parquet").equals(pl.read_parquet(tmp_path / f"solv{sibling}.parquet"))
+
+
 def test_existing_output_is_not_overwritten(study, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["evaluate", "--driver", str(study / "pretrained.pt"), "--benchmark", "id", "--profile", TINY, "--out", str(study / "eval_pre.parquet")])
