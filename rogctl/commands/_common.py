@@ -107,7 +107,7 @@ def print_failed_routes(failures) -> None:
 
 def start_route_workers(workers: int | None, backend: str) -> None:
     """Start the process pool's forkserver (core/parallel.py) first thing in a route-stage command: its
-    warm-up (:mod:`rogctl.core.warmup`, ~3–4 s of CPU here) then runs while the command imports, checks
+    warm-up (:mod:`rogctl.core.warmup`, 3.5–5 s of CPU here) then runs while the command imports, checks
     its inputs and estimates the routes' costs, and every worker forks from it warm."""
     from rogctl.core.parallel import default_workers, start_worker_server
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 #: Modules that route stages' tasks pickle by reference (imported, not only warmed up).
 STAGE_MODULES = ("rogctl.core.evaluate", "rogctl.core.collect", "rogctl.core.diagnose")
 WARMUP_SCENARIO = "junction_turn"  # one of the cheapest scenes to build
-WARMUP_FRAMES = 8  # enough for the comfort score's Savitzky-Golay filter (window 7): scipy.signal, ~1 s
+WARMUP_FRAMES = 8  # enough for the comfort score's Savitzky-Golay filter (window 7): scipy.signal, ~1.7 s
 
 
 def warm_up() -> bool:
