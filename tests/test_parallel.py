@@ -33,7 +33,7 @@ class Square:
     fail_on: tuple[int, ...] = ()
     die_on: tuple[int, ...] = ()
     sleep_s: float = 0.0
-    report_pid: bool = False  # return the worker's pid instead
+    report_pid: bool = False  # return the worker's pid and its parent's instead
 
     def __call__(self, x: int) -> int:
         time.sleep(self.sleep_s)
@@ -41,7 +41,7 @@ class Square:
             os._exit(3)
         if x in self.fail_on:
             raise ValueError(f"route {x} is broken\nsecond line")
-        return os.getpid() if self.report_pid else x * x
+        return (os.getpid(), os.getppid()) if self.report_pid else x * x
 
 
 @pytest.fixture
@@ -160,28 +160,33 @@ sys.path.insert(0, sys.argv[1])
 from test_parallel import Square
 from rogctl.core.parallel import run_tasks
 
-def report(key, pid):
-    print(pid, flush=True)
+def report(key, pids):
+    print(*pids, flush=True)
 
 run_tasks(Square(sleep_s=0.5, report_pid=True), range(20), key=str, on_result=report, workers=2)
 """
 
 
 def test_pool_workers_exit_when_their_parent_is_killed():
-    """A SIGKILLed stage leaves no workers running routes nobody will write: they watch their parent
-    (the forkserver, which exits with the process that started it)."""
+    """A SIGKILLed stage leaves no workers running routes nobody will write, and no forkserver: the
+    workers watch the process that started the pool, and once they are gone nothing holds the
+    server's liveness pipe open."""
     proc = subprocess.Popen([sys.executable, "-c", _KILLED_PARENT, str(Path(__file__).parent)], stdout=subprocess.PIPE, text=True)
-    pids = set()
-    while len(pids) < 2:  # both workers have finished a task
+    workers, servers = set(), set()
+    while len(workers) < 2:  # both workers have finished a task
         line = proc.stdout.readline()
         assert line, "the stage ended before both workers ran a task"
-        pids.add(int(line))
+        worker, server = map(int, line.split())
+        workers.add(worker)
+        servers.add(server)
+    assert len(servers) == 1 and proc.pid not in servers  # the workers' parent is the forkserver
+    pids = workers | servers
     proc.kill()
     proc.wait()
     deadline = time.perf_counter() + 15.0
     while any(alive(pid) for pid in pids) and time.perf_counter() < deadline:
         time.sleep(0.2)
-    assert not any(alive(pid) for pid in pids), "a worker outlived its killed parent"
+    assert not any(alive(pid) for pid in pids), "a worker or the forkserver outlived the killed stage"
 
 
 def alive(pid: int) -> bool:
