@@ -48,6 +48,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from rogctl.core.dataset import read_provenance
 from rogctl.core.parallel import start_local_ray
 from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
 from rogctl.profiles import load_profile
@@ -84,7 +85,7 @@ def timed_evaluate(out: Path, workers: int, backend: str = "local", address: str
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd[2:])} failed (exit code {proc.returncode}): {proc.stderr.strip()[-500:]}")
-    return wall, json.loads(pq.read_schema(out).metadata[b"rogctl.provenance"])["route_wall_s"]
+    return wall, read_provenance(out)["route_wall_s"]
 
 
 _BURN = "import time; t = time.perf_counter(); x = sum(i * i % 7 for i in range(8_000_000)); print(time.perf_counter() - t)"

@@ -6,7 +6,7 @@ shards and the assembled artifact are the same whatever runs the tasks:
 
 - ``backend="local"``, ``workers=1``: in this process (no pickling, easy debugging);
 - ``backend="local"``, ``workers=N``: a pool of N worker processes, forked from a forkserver that
-  imports (and for route stages warms up) once for all of them (:func:`start_worker_server`);
+  imports and warms up the route stages once for all of them (:func:`start_worker_server`);
 - ``backend="ray"``: Ray tasks of one CPU each, on a local Ray instance of ``workers`` CPUs started
   for the run, or on the cluster at ``address`` (optional extra ``rogctl[ray]``).
 
