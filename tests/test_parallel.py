@@ -134,10 +134,16 @@ def test_interrupt_stops_the_pool_workers():
 
 @dataclass(frozen=True)
 class WorkerStart:
-    """A picklable task: what the worker process that runs it has loaded, its pid and directory."""
+    """A picklable task: what the worker process that runs it has loaded, its pid and directory. Each
+    waits (≤ 30 s) until ``meet_in`` holds a file per worker, so that the two tasks run in two workers."""
+
+    meet_in: str
 
     def __call__(self, x: int) -> dict:
-        time.sleep(0.2)  # both workers get one
+        Path(self.meet_in, str(os.getpid())).touch()
+        deadline = time.perf_counter() + 30.0
+        while len(os.listdir(self.meet_in)) < 2 and time.perf_counter() < deadline:
+            time.sleep(0.05)
         warmup = sys.modules.get("rogctl.core.warmup")
         return {"warmed": getattr(warmup, "WARMED", None), "scipy.signal": "scipy.signal" in sys.modules, "pid": os.getpid(), "cwd": os.getcwd()}
 
@@ -147,7 +153,8 @@ def test_pool_workers_start_warmed_up_in_the_callers_directory(tmp_path, monkeyp
     modules and kernels loaded, scipy.signal imported — and run in the directory the caller is in now,
     not where the server started."""
     monkeypatch.chdir(tmp_path)
-    results, failures = fan_out(WorkerStart(), range(2), workers=2)
+    (tmp_path / "meet").mkdir()
+    results, failures = fan_out(WorkerStart(str(tmp_path / "meet")), range(2), workers=2)
     assert failures == []
     assert [r["warmed"] for r in results.values()] == [True, True]
     assert all(r["scipy.signal"] for r in results.values())
