@@ -133,6 +133,50 @@ def test_interrupt_stops_the_pool_workers():
 
 
 @dataclass(frozen=True)
+class MarkStart:
+    """A picklable task: touch ``folder/x`` when item x starts, then return x."""
+
+    folder: str
+
+    def __call__(self, x: int) -> int:
+        Path(self.folder, str(x)).touch()
+        return x
+
+
+@pytest.mark.parametrize("backend,workers", [("local", 2), pytest.param("ray", 2, marks=needs_ray)])
+def test_free_workers_get_their_next_route_before_the_results_are_written(backend, workers, tmp_path, ray_sees_tests):
+    """A finished route's shards are written while the worker that ran it drives its next route (the
+    first write imports pandas, ~0.5 s, which the worker used to spend idle): with two items running,
+    the third starts while the first result is still being written."""
+    seen_third = []
+
+    def write(key, value):
+        if not seen_third:
+            deadline = time.perf_counter() + 30.0
+            while not Path(tmp_path, "2").exists() and time.perf_counter() < deadline:
+                time.sleep(0.02)
+            seen_third.append(Path(tmp_path, "2").exists())
+
+    failures = run_tasks(MarkStart(str(tmp_path)), range(3), key=str, on_result=write, workers=workers, backend=backend)
+    assert failures == [] and seen_third == [True]
+
+
+def test_costs_are_estimated_before_any_pool_worker_starts():
+    """The forkserver warms up (seconds) while the parent estimates the routes' costs: a worker is
+    started only after, since starting one waits for the server's first fork."""
+    children = []
+
+    def cost(x):
+        children.append(len(mp.active_children()))
+        return float(x)
+
+    results, failures = {}, []
+    failures = run_tasks(Square(), range(3), key=str, on_result=results.__setitem__, workers=2, cost=cost)
+    assert failures == [] and results == {"0": 0, "1": 1, "2": 4}
+    assert children == [0, 0, 0]
+
+
+@dataclass(frozen=True)
 class WorkerStart:
     """A picklable task: what the worker process that runs it has loaded, its pid and directory. Each
     waits (≤ 30 s) until ``meet_in`` holds a file per worker, so that the two tasks run in two workers."""

@@ -119,30 +119,19 @@ def run_tasks(
     items = list(items)
     if not items:
         return []
-    pool = None
-    if backend == "local" and workers > 1 and len(items) > 1:
-        # start the workers first: they unpickle the task (importing what the forkserver did not)
-        # while the costs are estimated here
-        pool = _new_pool(min(workers, len(items)))
-        for _ in range(min(workers, len(items))):
-            pool.submit(_warm, task)
+    pooled = backend == "local" and workers > 1 and len(items) > 1
+    if pooled:
+        # The forkserver warms up while the costs are estimated here. The pool itself comes after:
+        # starting a worker waits until the server has forked it, i.e. until its warm-up is done.
+        start_worker_server()
     if cost is not None:
-        try:
-            costs = [float(cost(item)) for item in items]
-        except BaseException:
-            if pool is not None:
-                _stop_pool(pool)
-            raise
+        costs = [float(cost(item)) for item in items]
         items = [items[i] for i in sorted(range(len(items)), key=lambda i: -costs[i])]
     if backend == "ray":
         return _run_ray(task, items, key, on_result, workers, address)
-    if pool is None:
+    if not pooled:
         return _run_inline(task, items, key, on_result)
-    return _run_pool(task, items, key, on_result, workers, pool)
-
-
-def _warm(task) -> None:
-    """Nothing: receiving ``task`` makes a fresh worker import what the task needs."""
+    return _run_pool(task, items, key, on_result, min(workers, len(items)))
 
 
 def _settle(failures: list[TaskFailure], key: str, outcome: tuple[bool, Any], on_result: Callable[[str, Any], None]) -> None:
@@ -236,21 +225,26 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
             process.join(timeout=5)
 
 
-def _run_pool(task, items, key, on_result, workers: int, pool: ProcessPoolExecutor) -> list[TaskFailure]:
+def _run_pool(task, items, key, on_result, workers: int) -> list[TaskFailure]:
     failures: list[TaskFailure] = []
     queue = deque(items)
-    workers = min(workers, len(items))
+    pool = _new_pool(workers)
     running: dict = {}
     broken = False  # a worker died: the pool fails every task in flight; start a new one after them
+
+    def hand_out() -> None:
+        while queue and not broken and len(running) < workers:
+            item = queue.popleft()
+            running[pool.submit(_call, task, item)] = item
+
     try:
         while queue or running:
             if broken and not running:
                 pool.shutdown(wait=False)
                 pool, broken = _new_pool(workers), False
-            while queue and not broken and len(running) < workers:
-                item = queue.popleft()
-                running[pool.submit(_call, task, item)] = item
+            hand_out()
             done, _ = wait(running, return_when=FIRST_COMPLETED)
+            finished = []
             for future in done:
                 item = running.pop(future)
                 try:
@@ -258,6 +252,11 @@ def _run_pool(task, items, key, on_result, workers: int, pool: ProcessPoolExecut
                 except BrokenProcessPool as exc:
                     broken = True
                     outcome = (False, (f"worker process died while this route ran ({_one_line(exc)})", ""))
+                finished.append((item, outcome))
+            # The free workers get their next routes before these results are written: a shard write
+            # takes ~10 ms, the first one ~0.5 s (pyarrow imports pandas), which they would spend idle.
+            hand_out()
+            for item, outcome in finished:
                 _settle(failures, key(item), outcome, on_result)
     except BaseException:
         _stop_pool(pool)
@@ -329,17 +328,25 @@ def _run_ray(task, items, key, on_result, workers: int, address: str | None) -> 
         if address:  # a cluster: keep all of its CPUs busy
             limit = max(workers, int(ray.cluster_resources().get("CPU", workers)))
         queue = deque(items)
-        while queue or running:
+
+        def hand_out() -> None:
             while queue and len(running) < limit:
                 item = queue.popleft()
                 running[remote.remote(task_ref, item)] = item
+
+        while queue or running:
+            hand_out()
             done, _ = ray.wait(list(running), num_returns=1)
+            finished = []
             for ref in done:
                 item = running.pop(ref)
                 try:
                     outcome = ray.get(ref)
                 except ray.exceptions.RayError as exc:  # the worker died or the task was lost
                     outcome = (False, (f"Ray task failed ({_one_line(exc)[:300]})", str(exc)))
+                finished.append((item, outcome))
+            hand_out()  # before the writes, as in the pool (_run_pool)
+            for item, outcome in finished:
                 _settle(failures, key(item), outcome, on_result)
     except BaseException:
         for ref in running:
