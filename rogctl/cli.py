@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
+import os
 import sys
+import threading
 
 import typer
 
@@ -75,5 +78,36 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(result)
 
 
+def run() -> None:
+    """The console script (and ``python -m rogctl.cli``): :func:`main`, then exit without Python's
+    teardown of the interpreter.
+
+    That teardown frees every module a stage imported, one object at a time, after its work is
+    written: 0.3–1 s here once pandas (which pyarrow imports), highway-env, numba and scipy are in —
+    a second on every command, 4 % of a quick evaluate. The exit handlers still run first (logging's
+    flush, multiprocessing's, Ray's), and the standard streams are flushed; while a non-daemon thread
+    still runs, the plain exit, which waits for it, is taken instead."""
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+    if others:
+        sys.exit(code)
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):  # sys.exit("message"): printed, status 1, as Python does
+        print(code, file=sys.stderr)
+        code = 1
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (rogctl … | head): nothing more to say
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    main()
+    run()

@@ -75,6 +75,32 @@ def test_console_script_entry_point(tmp_path):
     assert proc.returncode == 2 and "unknown benchmark 'idx'" in proc.stderr
 
 
+_EXIT_PROBE = """
+import atexit, sys, threading, time
+from rogctl.cli import run
+atexit.register(lambda: print("exit handler ran", flush=True))
+if sys.argv[1] == "thread":  # a non-daemon thread still working when the command returns
+    threading.Thread(target=lambda: (time.sleep(0.5), print("thread finished", flush=True))).start()
+sys.argv = ["rogctl", *sys.argv[2:]]
+run()
+"""
+
+
+@pytest.mark.parametrize(
+    "args,code,needle",
+    [(["--version"], 0, "rogctl "), (["scenarios", "--benchmark", "idx"], 2, "unknown benchmark 'idx'")],
+)
+def test_console_script_exits_with_the_commands_status_and_output_after_the_exit_handlers(args, code, needle):
+    """``run`` skips the interpreter's teardown but not the exit handlers, the exit status, the
+    buffered output (stdout is a pipe here), or a non-daemon thread that is still working."""
+    for mode in ("plain", "thread"):
+        proc = subprocess.run([sys.executable, "-c", _EXIT_PROBE, mode, *args], capture_output=True, text=True, timeout=120)
+        assert proc.returncode == code, proc.stderr
+        assert needle in proc.stdout + proc.stderr and "exit handler ran" in proc.stdout
+        assert ("thread finished" in proc.stdout) == (mode == "thread")
+        assert "Traceback" not in proc.stderr
+
+
 def test_pretraining_collection_drives_the_ablated_expert_it_is_asked_for(tmp_path, capsys, monkeypatch):
     import json
     from pathlib import Path
