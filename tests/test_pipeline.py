@@ -91,6 +91,32 @@ def test_student_stages_on_the_pool_match_one_worker(study, tmp_path):
         assert pl.read_parquet(study / f"solv{sibling}.parquet").equals(pl.read_parquet(tmp_path / f"solv{sibling}.parquet"))
 
 
+def test_diagnose_counts_pdm_lite_plans_per_window_on_one_and_two_workers(study, tmp_path, capsys):
+    """``rogctl diagnose``: the student drives the train routes, PDM-Lite takes over on collisions, and
+    every window frame's plan is rolled out; the printed table is the artifact's counts, and two pool
+    workers write the data one worker wrote."""
+    from rogctl.core.diagnose import diagnose_table
+
+    capsys.readouterr()
+    rogctl("diagnose", "--model", study / "pretrained.pt", "--profile", TINY, "--window", 5, "--window", 10, "--post-window", 8,
+           "--workers", 1, "--out", tmp_path / "d1.parquet")
+    printed = capsys.readouterr().out
+    df = pl.read_parquet(tmp_path / "d1.parquet")
+    assert set(df["split"]) <= {"pre", "post"} and df.height > 0
+    pre, post = df.filter(pl.col("split") == "pre"), df.filter(pl.col("split") == "post")
+    assert (pre["frames_to_event"] > 0).all() and (pre["frames_to_event"] <= 10).all() and (post["frames_to_event"] <= 0).all()
+    assert (post["frames_to_event"] > -8).all()
+    assert ((df["collision_frame"] >= 0) == df["collides"]).all()
+    table = diagnose_table(df, (5, 10))
+    assert table["split"].to_list() == ["pre-takeover", "pre-takeover", "post-takeover"] and table["window"].to_list()[:2] == [5, 10]
+    assert table["samples"].to_list()[:2] == [pre.filter(pl.col("frames_to_event") <= w).height for w in (5, 10)]
+    assert table["samples"][2] == post.height and (table["collision"] <= table["samples"]).all()
+    assert all(str(n) in printed for n in table["samples"].to_list())
+    rogctl("diagnose", "--model", study / "pretrained.pt", "--profile", TINY, "--window", 5, "--window", 10, "--post-window", 8,
+           "--workers", 2, "--out", tmp_path / "d2.parquet")
+    assert df.equals(pl.read_parquet(tmp_path / "d2.parquet"))
+
+
 def test_existing_output_is_not_overwritten(study, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["evaluate", "--driver", str(study / "pretrained.pt"), "--benchmark", "id", "--profile", TINY, "--out", str(study / "eval_pre.parquet")])

@@ -14,9 +14,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import polars as pl
 
 from rogctl.core.dataset import ShardStore, build_provenance
 from rogctl.core.parallel import TaskFailure
@@ -24,6 +24,9 @@ from rogctl.core.sim.benchmarks import RouteSpec, build_route_world, dagger_rout
 from rogctl.core.sim.world import WorldConfig
 from rogctl.core.stage import StageBackend, assemble_stage, run_route_stage
 from rogctl.core.triggers import TriggerConfig
+
+if TYPE_CHECKING:
+    import polars as pl
 
 COLLISIONS = ("collision_vehicle", "collision_static", "collision_pedestrian")
 
@@ -95,6 +98,10 @@ class DiagnoseResult:
 def diagnose_table(df: pl.DataFrame, windows: tuple[int, ...]) -> pl.DataFrame:
     """Split / Window / Samples / Collision / Rate [%] (the paper's pre/post collision statistics).
     A pre-takeover frame belongs to window W when it is at most W frames before its collision."""
+    # polars is imported here, in the parent, not with the module: the pool's forkserver imports this
+    # module for its workers (core/warmup.py), which would pay ~0.2 s for a library they never use.
+    import polars as pl
+
     rows = []
     pre = df.filter(pl.col("split") == "pre")
     for w in sorted(windows):
@@ -120,4 +127,6 @@ def run_diagnose(cfg: DiagnoseConfig, on_route: Callable[[str, int], None] | Non
         return DiagnoseResult(cfg.out, None, failures)
     provenance = build_provenance(list(cfg.command), inputs=[Path(cfg.model)], profile=cfg.profile["name"], extra={"windows": list(cfg.windows), "post_window": cfg.post_window})
     assemble_stage(store, specs, [("diagnose", "diagnose", cfg.out)], provenance)
+    import polars as pl
+
     return DiagnoseResult(cfg.out, diagnose_table(pl.read_parquet(cfg.out), cfg.windows), [])
