@@ -77,7 +77,7 @@ def timed_evaluate(out: Path, workers: int, backend: str = "local", address: str
     """Wall seconds of one ``rogctl evaluate`` process, start to exit, and its routes' wall seconds in
     the workers (route id → s, from the artifact's provenance)."""
     # as a user runs it: no frame cap, the route's time budget ends it
-    cmd = [sys.executable, "-m", "rogctl.cli", "evaluate", "--driver", DRIVER, "--benchmark", BENCHMARK, "--profile", "quick",
+    cmd = [sys.executable, "-m", "rogctl", "evaluate", "--driver", DRIVER, "--benchmark", BENCHMARK, "--profile", "quick",
            "--workers", str(workers), "--backend", backend, "--out", str(out)]
     cmd += ["--address", address] if address else []
     t0 = time.perf_counter()

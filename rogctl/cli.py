@@ -79,8 +79,8 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def run() -> None:
-    """The console script (and ``python -m rogctl.cli``): :func:`main`, then exit without Python's
-    teardown of the interpreter.
+    """What the ``rogctl`` command runs (``rogctl/__main__.py``; also ``python -m rogctl.cli``): :func:`main`,
+    then exit without Python's teardown of the interpreter.
 
     That teardown frees every module a stage imported, one object at a time, after its work is
     written: 0.3–1 s here once pandas (which pyarrow imports), highway-env, numba and scipy are in —

@@ -71,8 +71,38 @@ def test_user_mistakes_exit_2_with_one_line(args, needle, capsys, tmp_path, monk
 
 
 def test_console_script_entry_point(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "rogctl.cli", "scenarios", "--benchmark", "idx"], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "rogctl", "scenarios", "--benchmark", "idx"], capture_output=True, text=True)
     assert proc.returncode == 2 and "unknown benchmark 'idx'" in proc.stderr
+
+
+_CONSOLE_SCRIPT = """
+import sys
+from rogctl.__main__ import main  # the first lines of the script pip writes for the rogctl command
+
+
+class LoadedInWorker:  # a task: whether the process that runs it has imported the CLI (typer)
+    def __call__(self, x):
+        return "typer" in sys.modules
+
+
+if __name__ == "__main__":
+    from rogctl.core.parallel import run_tasks
+    out = {}
+    run_tasks(LoadedInWorker(), range(2), key=str, on_result=out.__setitem__, workers=2)
+    print(sorted(set(out.values())), "typer" in sys.modules)
+"""
+
+
+def test_pool_workers_of_the_rogctl_command_do_not_import_the_cli(tmp_path):
+    """A pool worker runs its parent's main script again before its first task; the rogctl script's
+    module (rogctl/__main__.py) imports the CLI only when called, so its workers skip typer and rich."""
+    script = tmp_path / "rogctl_script.py"
+    script.write_text(_CONSOLE_SCRIPT)
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["[False]", "False"]
+    version = subprocess.run([sys.executable, "-m", "rogctl", "--version"], capture_output=True, text=True, timeout=60)
+    assert version.returncode == 0 and version.stdout.startswith("rogctl ")
 
 
 _EXIT_PROBE = """

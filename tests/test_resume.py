@@ -65,7 +65,7 @@ def assert_same_artifact(out: Path, reference: Path) -> None:
 def start_and_kill(args: list, out: Path, sig: signal.Signals, cwd: Path) -> subprocess.CompletedProcess:
     """Start ``rogctl ARGS`` in a subprocess, send ``sig`` once its first route is done, wait for it."""
     # Ctrl-C must reach Python: a shell's background job would ignore SIGINT
-    proc = subprocess.Popen([sys.executable, "-m", "rogctl.cli", *map(str, args)], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "rogctl", *map(str, args)], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     store = ShardStore(out)
     deadline = time.monotonic() + 120
