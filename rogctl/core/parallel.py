@@ -197,7 +197,10 @@ def start_worker_server() -> None:
     working directory and ``sys.path`` as a spawned one would (multiprocessing's preparation data), but
     not its environment variables, which are the server's from its start.
     """
-    mp.set_forkserver_preload(["__main__", *WORKER_PRELOAD])  # __main__ as spawn does: tasks defined there unpickle
+    # "__main__", so that tasks defined there unpickle, is a no-op in the server on CPython 3.11 (it looks
+    # for a "main_path" its preparation data never holds); every worker then runs the main script itself
+    # before its first task, which is why the rogctl command's script module is light (rogctl/__main__.py).
+    mp.set_forkserver_preload(["__main__", *WORKER_PRELOAD])
     _forkserver.ensure_running()  # (re)starts it unless it runs
 
 
