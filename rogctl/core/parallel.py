@@ -96,6 +96,11 @@ def check_backend(backend: str, address: str | None = None, workers: int = 1) ->
         _import_ray()
 
 
+def uses_pool(backend: str, workers: int) -> bool:
+    """Whether :func:`run_tasks` runs more than one item in a process pool (else in this process or on Ray)."""
+    return backend == "local" and workers > 1
+
+
 def run_tasks(
     task: Callable[[Any], Any],
     items: Iterable[Any],
@@ -119,7 +124,7 @@ def run_tasks(
     items = list(items)
     if not items:
         return []
-    pooled = backend == "local" and workers > 1 and len(items) > 1
+    pooled = uses_pool(backend, workers) and len(items) > 1
     if pooled:
         # The forkserver warms up while the costs are estimated here. The pool itself comes after:
         # starting a worker waits until the server has forked it, i.e. until its warm-up is done.
@@ -197,10 +202,11 @@ def start_worker_server() -> None:
     working directory and ``sys.path`` as a spawned one would (multiprocessing's preparation data), but
     not its environment variables, which are the server's from its start.
     """
-    # "__main__", so that tasks defined there unpickle, is a no-op in the server on CPython 3.11 (it looks
-    # for a "main_path" its preparation data never holds); every worker then runs the main script itself
-    # before its first task, which is why the rogctl command's script module is light (rogctl/__main__.py).
-    mp.set_forkserver_preload(["__main__", *WORKER_PRELOAD])
+    # Not "__main__" (multiprocessing's default): on CPython 3.11 the server never imports it anyway (it
+    # looks for a "main_path" its preparation data never holds). Each worker runs the main script itself
+    # before its first task, so tasks defined there unpickle — and the rogctl command's is light
+    # (rogctl/__main__.py).
+    mp.set_forkserver_preload(list(WORKER_PRELOAD))
     _forkserver.ensure_running()  # (re)starts it unless it runs
 
 
