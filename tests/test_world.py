@@ -290,6 +290,35 @@ def test_scene_with_float_vehicles_drives_like_highway_env(monkeypatch):
     assert np.abs(ours.speed - theirs.speed).max() < 1e-6 and len(ours) > 20
 
 
+@given(scene=st.sampled_from(sorted(SCENES)), pick=st.integers(0, 10**6), side=st.integers(0, 10**6), ds=st.floats(-12.0, 12.0),
+       dy=st.floats(-2.5, 2.5), connected=st.booleans())
+@settings(max_examples=200, deadline=None)
+def test_neighbour_search_finds_highway_envs_front_and_rear_vehicle(scene, pick, side, ds, dy, connected):
+    """FastRoad's bisection over each lane's road users sorted by s gives ``Road.neighbour_vehicles``'s
+    answer — on the vehicle's own lane and on the lanes beside it (what MOBIL asks), with and without
+    the search over connected lanes."""
+    from highway_env.road.road import Road
+
+    world, npcs = SCENES[scene]
+    road = world.road
+    v = npcs[pick % len(npcs)]
+    lanes = [v.lane_index, *road.network.side_lanes(v.lane_index)]
+    lane_index = lanes[side % len(lanes)]
+    saved = (v.position.copy(), road.neighbour_vehicles_connected_lanes)
+    try:
+        v.position = saved[0] + np.array([ds, dy])
+        road.neighbour_vehicles_connected_lanes = connected
+        road._link_cache.clear()
+        road.invalidate()
+        front, rear = road.neighbour_vehicles(v, lane_index)
+        assert (front, rear) == Road.neighbour_vehicles(road, v, lane_index)
+        assert front is not v and rear is not v
+    finally:
+        v.position, road.neighbour_vehicles_connected_lanes = saved
+        road._link_cache.clear()
+        road.invalidate()
+
+
 def test_rogctl_enters_highway_env_without_its_gym_envs_and_can_register_them():
     """The world imports highway-env's road and vehicle modules only (no pandas, no matplotlib); a process
     that wants highway-env's gym envs too gets them registered in place."""

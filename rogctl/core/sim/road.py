@@ -10,6 +10,8 @@ pairs that pass a vectorized radius pre-filter. The ego's contacts are the world
 
 from __future__ import annotations
 
+from bisect import bisect_left
+
 import numpy as np
 from highway_env.road.road import Road
 from highway_env.vehicle.objects import Landmark
@@ -26,6 +28,7 @@ class FastRoad(Road):
         self._users: list | None = None
         self._positions: np.ndarray | None = None
         self._lane_cache: dict = {}
+        self._order_cache: dict = {}
         self._index: dict = {}
         self._link_cache: dict = {}
 
@@ -34,6 +37,7 @@ class FastRoad(Road):
         """Positions changed: forget this frame's lane coordinates."""
         self._users = None
         self._lane_cache.clear()
+        self._order_cache.clear()
 
     def _road_users(self):
         if self._users is None:
@@ -74,6 +78,26 @@ class FastRoad(Road):
         self._link_cache[lane_index] = links
         return links
 
+    def _lane_order(self, lane_index):
+        """The road users on ``lane_index`` (or, first match wins, on its linked lanes) sorted by their
+        along-lane coordinate: ``(s (K,), user indices (K,))`` as lists, cached for the frame.
+
+        The sort is stable, so users at equal ``s`` stay in road-user order — the order in which
+        highway-env's argmin/argmax scan breaks ties."""
+        cached = self._order_cache.get(lane_index)
+        if cached is None:
+            users, _ = self._road_users()
+            s_best = np.full(len(users), np.nan)
+            for index, offset in self._linked_lanes(lane_index):
+                s, on = self._on_lane(index)
+                take = on & np.isnan(s_best)  # first matching lane wins, as in highway-env
+                s_best[take] = s[take] + offset
+            found = np.flatnonzero(~np.isnan(s_best))
+            order = found[np.argsort(s_best[found], kind="stable")]
+            cached = (s_best[order].tolist(), order.tolist())
+            self._order_cache[lane_index] = cached
+        return cached
+
     # --- highway-env overrides --------------------------------------------------------------------
     def neighbour_vehicles(self, vehicle, lane_index=None):
         """Same contract as ``Road.neighbour_vehicles``: (preceding, following) road user on the lane."""
@@ -84,19 +108,21 @@ class FastRoad(Road):
         if not users:
             return None, None
         s_self = self.network.get_lane(lane_index).local_coordinates(vehicle.position)[0]
-        s_best = np.full(len(users), np.nan)
-        for index, offset in self._linked_lanes(lane_index):
-            s, on = self._on_lane(index)
-            take = on & np.isnan(s_best)  # first matching lane wins, as in highway-env
-            s_best[take] = s[take] + offset
+        if s_self != s_self:  # NaN: nothing is ahead of or behind it
+            return None, None
+        s_sorted, order = self._lane_order(lane_index)
         own = self._index.get(id(vehicle))
-        if own is not None:
-            s_best[own] = np.nan
-        ahead = np.where(s_best >= s_self, s_best, np.inf)
-        behind = np.where(s_best < s_self, s_best, -np.inf)
-        i_front, i_rear = int(np.argmin(ahead)), int(np.argmax(behind))
-        front = users[i_front] if np.isfinite(ahead[i_front]) else None
-        rear = users[i_rear] if np.isfinite(behind[i_rear]) else None
+        # One bisection per query instead of numpy passes over every road user: the front is the first
+        # user at s ≥ s_self, the rear the first (in road-user order) of those at the largest s < s_self.
+        p = bisect_left(s_sorted, s_self)
+        i = p + (p < len(order) and order[p] == own)
+        front = users[order[i]] if i < len(order) else None
+        j = p - 1 - (p > 0 and order[p - 1] == own)
+        rear = None
+        if j >= 0:
+            q = bisect_left(s_sorted, s_sorted[j])
+            q += order[q] == own  # own is not a candidate; a non-own user at the same s follows it (j > q)
+            rear = users[order[q]]
         return front, rear
 
     def step(self, dt: float) -> None:
