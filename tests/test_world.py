@@ -290,6 +290,33 @@ def test_scene_with_float_vehicles_drives_like_highway_env(monkeypatch):
     assert np.abs(ours.speed - theirs.speed).max() < 1e-6 and len(ours) > 20
 
 
+def _all_lanes():
+    from rogctl.core.sim import networks
+
+    nets = [networks.straight_road(3, 300.0)[0], networks.merge_road()[0], networks.intersection()[0], networks.roundabout()[0]]
+    return [lane for net in nets for to in net.graph.values() for lanes in to.values() for lane in lanes]
+
+
+LANES = _all_lanes()  # straight, sine and circular lanes
+
+
+@given(pick=st.integers(0, 10**6), s=st.floats(-0.2, 1.2), lat=st.floats(-8.0, 8.0), dx=st.floats(-1e3, 1e3), far=st.booleans())
+@settings(max_examples=400, deadline=None)
+def test_local_xy_is_highway_envs_local_coordinates_bit_for_bit(pick, s, lat, dx, far):
+    """The float lane coordinates give highway-env's ``lane.local_coordinates`` exactly (==, not approx):
+    near the lane and anywhere on the map, on every lane type the networks use."""
+    from highway_env.road.lane import CircularLane, SineLane
+
+    from rogctl.core.sim.lanes import local_xy
+
+    assert {type(lane) for lane in LANES} >= {CircularLane, SineLane}
+    lane = LANES[pick % len(LANES)]
+    xy = lane.position(s * lane.length, lat) + (np.array([dx, -0.7 * dx]) if far else 0.0)
+    ours = local_xy(lane, *xy.tolist())
+    theirs = lane.local_coordinates(xy)
+    assert ours == (float(theirs[0]), float(theirs[1]))
+
+
 @given(scene=st.sampled_from(sorted(SCENES)), pick=st.integers(0, 10**6), side=st.integers(0, 10**6), ds=st.floats(-12.0, 12.0),
        dy=st.floats(-2.5, 2.5), connected=st.booleans())
 @settings(max_examples=200, deadline=None)

@@ -18,6 +18,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
 from rogctl.core.geometry import Box, make_boxes
+from rogctl.core.sim.lanes import lane_gap, local_xy
 
 
 class ActorKind(IntEnum):
@@ -115,6 +116,12 @@ class NpcVehicle(IDMVehicle):
         self.lane = road.network.get_lane(self.lane_index)
 
 
+    def follow_road(self) -> None:
+        """``ControlledVehicle.follow_road``: at the end of the target lane (``lane.after_end``), on to the next."""
+        lane = self.road.network.get_lane(self.target_lane_index)
+        if local_xy(lane, *self.position.tolist())[0] > lane.length - lane.VEHICLE_LENGTH / 2:
+            self.target_lane_index = self.road.network.next_lane(self.target_lane_index, route=self.route, position=self.position, np_random=self.road.np_random)
+
     def _idm_mobil_act(self) -> None:
         """``IDMVehicle.act``."""
         self.follow_road()
@@ -132,7 +139,7 @@ class NpcVehicle(IDMVehicle):
     def steering_control(self, target_lane_index) -> float:
         """``ControlledVehicle.steering_control``: lateral P → heading reference → heading P → steering."""
         target_lane = self.road.network.get_lane(target_lane_index)
-        longitudinal, lateral = target_lane.local_coordinates(self.position)
+        longitudinal, lateral = local_xy(target_lane, *self.position.tolist())
         lane_future_heading = target_lane.heading_at(longitudinal + self.speed * self.TAU_PURSUIT)
         lateral_speed_command = -self.KP_LATERAL * lateral
         heading_command = math.asin(min(max(lateral_speed_command / utils.not_zero(self.speed), -1.0), 1.0))
@@ -151,7 +158,7 @@ class NpcVehicle(IDMVehicle):
             ego_target_speed = min(max(ego_target_speed, 0), ego_vehicle.lane.speed_limit)
         acceleration = self.COMFORT_ACC_MAX * (1 - (max(ego_vehicle.speed, 0) / abs(utils.not_zero(ego_target_speed))) ** self.DELTA)
         if front_vehicle:
-            d = ego_vehicle.lane_distance_to(front_vehicle)
+            d = lane_gap(ego_vehicle.lane, ego_vehicle.position, front_vehicle.position)  # ego_vehicle.lane_distance_to(front_vehicle)
             acceleration -= self.COMFORT_ACC_MAX * (self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(d)) ** 2
         return acceleration
 

@@ -7,6 +7,8 @@ vehicle's lane starting from the lane it was on, which is what makes the world f
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from highway_env import utils
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
@@ -16,8 +18,9 @@ from highway_env.road.road import LaneIndex, RoadNetwork
 def lane_coordinates(lane: AbstractLane, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Longitudinal and lateral lane coordinates ``(N,)``, ``(N,)`` [m] of world positions ``(N, 2)``.
 
-    Matches ``lane.local_coordinates`` exactly for straight, sine and circular lanes; other lane types
-    fall back to the scalar method.
+    Matches ``lane.local_coordinates`` exactly on straight and sine lanes, and to a few 1e-15 m on
+    circular ones (``np.hypot`` rounds differently from highway-env's ``np.linalg.norm``); other lane
+    types fall back to the scalar method. One point on floats, bit for bit: :func:`local_xy`.
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     if isinstance(lane, StraightLane):  # SineLane is a StraightLane subclass
@@ -35,6 +38,57 @@ def lane_coordinates(lane: AbstractLane, positions: np.ndarray) -> tuple[np.ndar
         return lane.direction * (phi - lane.start_phase) * lane.radius, lane.direction * (lane.radius - r)
     coords = np.array([lane.local_coordinates(p) for p in positions]).reshape(-1, 2)
     return coords[:, 0], coords[:, 1]
+
+
+def local_xy(lane: AbstractLane, x: float, y: float) -> tuple[float, float]:
+    """``lane.local_coordinates((x, y))`` — longitudinal and lateral coordinate [m] of one world point —
+    on Python floats: the same operations in the same order, so bit for bit the same values
+    (tests/test_world.py), for a fraction of the cost of highway-env's numpy calls on 2-vectors (it is
+    called a few hundred times per frame: IDM gaps, steering, lane lookups, neighbour searches).
+
+    Straight, sine and circular lanes; other lane types go through the lane's own method."""
+    p = lane.__dict__.get("_local_xy")
+    if p is None:
+        p = lane._local_xy = _local_xy_constants(lane)
+    kind = p[0]
+    if kind == _STRAIGHT or kind == _SINE:
+        _, sx, sy, ux, uy, nx, ny, amplitude, pulsation, phase = p
+        dx, dy = x - sx, y - sy
+        s, lat = dx * ux + dy * uy, dx * nx + dy * ny
+        if kind == _SINE:
+            lat = lat - amplitude * math.sin(pulsation * s + phase)
+        return s, lat
+    if kind == _CIRCULAR:
+        _, cx, cy, start_phase, direction, radius = p
+        dx, dy = x - cx, y - cy
+        phi = start_phase + (((math.atan2(dy, dx) - start_phase) + math.pi) % (2 * math.pi) - math.pi)  # utils.wrap_to_pi
+        return direction * (phi - start_phase) * radius, direction * (radius - math.sqrt(dx * dx + dy * dy))
+    s, lat = lane.local_coordinates(np.array([x, y]))
+    return float(s), float(lat)
+
+
+_STRAIGHT, _SINE, _CIRCULAR, _OTHER = range(4)
+
+
+def _local_xy_constants(lane: AbstractLane) -> tuple:
+    """The lane's constants for :func:`local_xy`, as Python floats (lanes never change once built)."""
+    if isinstance(lane, StraightLane):
+        sx, sy = lane.start.tolist()
+        ux, uy = lane.direction.tolist()
+        nx, ny = lane.direction_lateral.tolist()
+        if isinstance(lane, SineLane):
+            return (_SINE, sx, sy, ux, uy, nx, ny, float(lane.amplitude), float(lane.pulsation), float(lane.phase))
+        return (_STRAIGHT, sx, sy, ux, uy, nx, ny, 0.0, 0.0, 0.0)
+    if isinstance(lane, CircularLane):
+        cx, cy = lane.center.tolist()
+        return (_CIRCULAR, cx, cy, float(lane.start_phase), float(lane.direction), float(lane.radius))
+    return (_OTHER,)
+
+
+def lane_gap(lane: AbstractLane, rear: np.ndarray, front: np.ndarray) -> float:
+    """``RoadObject.lane_distance_to`` on ``lane``: longitudinal coordinate of the ``front`` position
+    ``(2,)`` minus that of the ``rear`` position [m], via :func:`local_xy`."""
+    return local_xy(lane, *front.tolist())[0] - local_xy(lane, *rear.tolist())[0]
 
 
 def on_lane_mask(lane: AbstractLane, s: np.ndarray, lat: np.ndarray, margin: float = 0.0) -> np.ndarray:
@@ -67,7 +121,7 @@ class LaneLocator:
 
     @staticmethod
     def _inside(lane: AbstractLane, position: np.ndarray) -> bool:
-        s, lat = lane.local_coordinates(position)
+        s, lat = local_xy(lane, *position.tolist())
         return 0.0 <= s < lane.length and abs(lat) <= lane.width_at(s) / 2
 
     def locate(self, position: np.ndarray, heading: float, current: LaneIndex | None) -> LaneIndex:

@@ -16,7 +16,7 @@ import numpy as np
 from highway_env.road.road import Road
 from highway_env.vehicle.objects import Landmark
 
-from rogctl.core.sim.lanes import LaneLocator, lane_coordinates, on_lane_mask
+from rogctl.core.sim.lanes import LaneLocator, lane_coordinates, local_xy, on_lane_mask
 
 
 class FastRoad(Road):
@@ -107,7 +107,7 @@ class FastRoad(Road):
         users, _ = self._road_users()
         if not users:
             return None, None
-        s_self = self.network.get_lane(lane_index).local_coordinates(vehicle.position)[0]
+        s_self = local_xy(self.network.get_lane(lane_index), *vehicle.position.tolist())[0]
         if s_self != s_self:  # NaN: nothing is ahead of or behind it
             return None, None
         s_sorted, order = self._lane_order(lane_index)
