@@ -346,6 +346,26 @@ def test_neighbour_search_finds_highway_envs_front_and_rear_vehicle(scene, pick,
         road.invalidate()
 
 
+@given(dx=st.floats(-9.0, 9.0), dy=st.floats(-5.0, 5.0), ha=st.floats(-3.2, 3.2), hb=st.floats(-3.2, 3.2), va=st.floats(0.0, 40.0),
+       vb=st.floats(0.0, 40.0), la=st.floats(0.5, 12.0), lb=st.floats(0.5, 12.0), wa=st.floats(0.5, 3.0), wb=st.floats(0.5, 3.0))
+@settings(max_examples=500, deadline=None)
+def test_npc_collision_prefilter_drops_only_pairs_highway_env_finds_apart(dx, dy, ha, hb, va, vb, la, lb, wa, wb):
+    """A pair FastRoad does not hand to highway-env's ``handle_collisions`` is one whose polygon test
+    (``_is_colliding``: intersecting now, or within the step at the current velocities) says neither."""
+    from highway_env.vehicle.kinematics import Vehicle
+
+    from rogctl.core.sim.road import FastRoad
+
+    road = _straight_scene().road
+    a, b = Vehicle(road, np.array([100.0, 2.0]), ha, va), Vehicle(road, np.array([100.0 + dx, 2.0 + dy]), hb, vb)
+    (a.LENGTH, a.WIDTH), (b.LENGTH, b.WIDTH) = (la, wa), (lb, wb)
+    dt = 0.05
+    kept, _ = FastRoad._may_touch([a, b], np.array([0]), np.array([1]), np.array([va, vb]) * dt)
+    if len(kept) == 0:
+        intersecting, will_intersect, _ = a._is_colliding(b, dt)
+        assert not intersecting and not will_intersect
+
+
 def test_rogctl_enters_highway_env_without_its_gym_envs_and_can_register_them():
     """The world imports highway-env's road and vehicle modules only (no pandas, no matplotlib); a process
     that wants highway-env's gym envs too gets them registered in place."""

@@ -3,8 +3,10 @@
 highway-env's ``Road.neighbour_vehicles`` converts every vehicle's position into the queried lane one at
 a time (O(N) Python calls per query, O(N²) per frame) and ``Road.step`` tests all vehicle pairs for
 collisions. Here each lane's coordinates of all road users are computed once per frame with numpy
-and reused by every query of that frame; collisions between background vehicles are only resolved for
-pairs that pass a vectorized radius pre-filter. The ego's contacts are the world's business
+and reused by every query of that frame, and a query is a bisection over the lane's users sorted by
+their along-lane coordinate; collisions between background vehicles go through highway-env's polygon
+test only for pairs that pass a vectorized radius pre-filter and then one batched separating-axis
+test of the boxes grown by the step's travel. The ego's contacts are the world's business
 (``World._detect``), not highway-env's, so the ego never gets "crashed" and stays drivable.
 """
 
@@ -16,6 +18,7 @@ import numpy as np
 from highway_env.road.road import Road
 from highway_env.vehicle.objects import Landmark
 
+from rogctl.core.geometry import PREFILTER_SLACK_M, Box, separating_axis_overlap
 from rogctl.core.sim.lanes import LaneLocator, lane_coordinates, local_xy, on_lane_mask
 
 
@@ -136,10 +139,28 @@ class FastRoad(Road):
         if len(npcs) < 1 or len(others) < 2:
             return
         pos = np.array([o.position for o in others])
-        rad = np.array([o.diagonal for o in others]) / 2 + np.array([abs(getattr(o, "speed", 0.0)) for o in others]) * dt
+        speed = np.array([abs(getattr(o, "speed", 0.0)) for o in others])
+        rad = np.array([o.diagonal for o in others]) / 2 + speed * dt
         d2 = ((pos[:, None] - pos[None]) ** 2).sum(-1)
         close = d2 <= (rad[:, None] + rad[None]) ** 2
         n = len(npcs)
         ii, jj = np.nonzero(np.triu(close[:n], k=1))
-        for i, j in zip(ii, jj):
+        if len(ii):
+            ii, jj = self._may_touch(others, ii, jj, speed * dt)
+        for i, j in zip(ii.tolist(), jj.tolist()):
             npcs[i].handle_collisions(others[j], dt)
+
+    @staticmethod
+    def _may_touch(others, ii: np.ndarray, jj: np.ndarray, travel: np.ndarray):
+        """The pairs ``(ii, jj)`` of ``others`` that highway-env's polygon test could find touching in this
+        step (or about to). Box i grown on every side by both objects' travel in the step (``travel (N,)``
+        [m]) plus :data:`PREFILTER_SLACK_M` still apart from box j (one exact separating-axis test for
+        all pairs) → on that axis the two boxes stay apart however each moves in the step, so
+        ``handle_collisions`` would find them neither intersecting nor about to and change nothing."""
+        boxes = np.array([(*o.position, o.LENGTH, o.WIDTH, o.heading) for o in others], dtype=np.float64)
+        a, b = boxes[ii], boxes[jj]
+        grow = 2.0 * (travel[ii] + travel[jj] + PREFILTER_SLACK_M)
+        a[:, Box.LENGTH] += grow
+        a[:, Box.WIDTH] += grow
+        keep = separating_axis_overlap(a, b)
+        return ii[keep], jj[keep]
