@@ -220,6 +220,22 @@ def test_a_table_for_other_rows_answers_like_a_new_one():
 
 
 @settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(1, 4), max_size=2), st.integers(1, 40), st.floats(1e-3, 1e4), st.booleans(), st.integers(0, 2**32 - 1))
+def test_arc_length_is_the_running_sum_of_segment_lengths_bit_for_bit(lead, P, scale, strided, seed):
+    """The compiled arc length equals numpy's ``cumsum(sqrt(dx·dx + dy·dy))`` exactly, for any leading
+    shape, one-point polylines and strided input included."""
+    rng = np.random.default_rng(seed)
+    paths = rng.normal(size=(*lead, 2 * P if strided else P, 2)).cumsum(-2) * scale
+    if strided:
+        paths = paths[..., ::2, :]
+    d = np.diff(paths, axis=-2)
+    expected = np.concatenate([np.zeros((*lead, 1)), np.cumsum(np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]), axis=-1)], axis=-1)
+    cum = arc_length(paths)
+    assert cum.shape == paths.shape[:-1]
+    np.testing.assert_array_equal(cum, expected)
+
+
+@settings(max_examples=60, deadline=None)
 @given(st.integers(1, 4), st.integers(2, 20), st.floats(0.5, 30.0), st.integers(0, 2**32 - 1))
 def test_arc_length_lookups_land_on_the_segment_holding_them(G, P, reach, seed):
     """Every arc length lands on the segment holding it — before the start and past the end, on the end

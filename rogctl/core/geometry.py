@@ -167,10 +167,30 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
 
 
 def arc_length(path: np.ndarray) -> np.ndarray:
-    """Cumulative arc length ``(..., P)`` of polylines ``(..., P, 2)``, starting at 0."""
-    d = np.diff(path, axis=-2)
-    cum = np.zeros(d.shape[:-2] + (d.shape[-2] + 1,))
-    np.cumsum(np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]), axis=-1, out=cum[..., 1:])
+    """Cumulative arc length ``(..., P)`` of polylines ``(..., P, 2)``, starting at 0.
+
+    Compiled (:func:`_arc_length_rows`): in numpy its five passes and their temporaries cost ~0.1 ms for
+    the 16 × 571-point candidate paths of an Alg. 2 step, several times the arithmetic."""
+    path = np.asarray(path, dtype=np.float64)
+    P = path.shape[-2]
+    if P == 0 or path.size == 0:
+        return np.zeros(path.shape[:-1])
+    rows = np.ascontiguousarray(path).reshape(-1, P, 2)
+    return _arc_length_rows(rows).reshape(path.shape[:-1])
+
+
+@njit(cache=True, error_model="numpy")
+def _arc_length_rows(paths):
+    """``(G, P, 2)`` → ``(G, P)``: per polyline, 0 and then the running sum of its segment lengths
+    √(dx² + dy²), summed in order — the values of ``cumsum(sqrt(dx·dx + dy·dy))``, bit for bit."""
+    G, P = paths.shape[0], paths.shape[1]
+    cum = np.zeros((G, P))
+    for g in range(G):
+        total = 0.0
+        for k in range(1, P):
+            dx, dy = paths[g, k, 0] - paths[g, k - 1, 0], paths[g, k, 1] - paths[g, k - 1, 1]
+            total += np.sqrt(dx * dx + dy * dy)
+            cum[g, k] = total
     return cum
 
 
