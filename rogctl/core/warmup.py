@@ -8,8 +8,8 @@ in a fresh process: 4.5–5.1 s), against a quick ``id`` benchmark's ~23 s of ro
 - importing rogctl, highway-env and numba: ~0.7 s;
 - numba's first call: ~0.75 s (it imports its numpy registries, scipy.linalg among them, and loads
   each kernel's cached machine code);
-- scipy.signal, for the first route's comfort score: ~1.7 s (scipy 1.17 parses the docstrings of its
-  functions at import);
+- scipy.signal, for the first route's comfort score: ~0.5 s with scipy 1.16 (1.1–1.2 s with 1.17, which
+  parses the docstrings of its functions at import: pyproject.toml keeps scipy below 1.17);
 - the first scenes and frames.
 
 The route stages' commands start the forkserver first thing (``start_route_workers``), so that in a
@@ -27,7 +27,7 @@ from __future__ import annotations
 #: Modules that route stages' tasks pickle by reference (imported, not only warmed up).
 STAGE_MODULES = ("rogctl.core.evaluate", "rogctl.core.collect", "rogctl.core.diagnose")
 WARMUP_SCENARIO = "junction_turn"  # one of the cheapest scenes to build
-WARMUP_FRAMES = 8  # enough for the comfort score's Savitzky-Golay filter (window 7): scipy.signal, ~1.7 s
+WARMUP_FRAMES = 8  # enough for the comfort score's Savitzky-Golay filter (window 7): scipy.signal
 
 
 def warm_up() -> bool:
