@@ -115,7 +115,6 @@ class NpcVehicle(IDMVehicle):
         self.lane_index = locator.locate(self.position, self.heading, getattr(self, "lane_index", None))
         self.lane = road.network.get_lane(self.lane_index)
 
-
     def follow_road(self) -> None:
         """``ControlledVehicle.follow_road``: at the end of the target lane (``lane.after_end``), on to the next."""
         lane = self.road.network.get_lane(self.target_lane_index)

@@ -2,7 +2,9 @@
 
 highway-env converts one position at a time (``lane.local_coordinates``) and finds a vehicle's lane by
 scanning every lane of the network. These helpers convert ``(N, 2)`` positions at once and look up a
-vehicle's lane starting from the lane it was on, which is what makes the world fast (DESIGN §3).
+vehicle's lane starting from the lane it was on, which is what makes the world fast (DESIGN §3);
+:func:`local_xy` converts one point on Python floats, bit for bit as highway-env does, for the
+background vehicles' per-frame calls.
 """
 
 from __future__ import annotations
