@@ -360,7 +360,7 @@ def test_npc_collision_prefilter_drops_only_pairs_highway_env_finds_apart(dx, dy
     a, b = Vehicle(road, np.array([100.0, 2.0]), ha, va), Vehicle(road, np.array([100.0 + dx, 2.0 + dy]), hb, vb)
     (a.LENGTH, a.WIDTH), (b.LENGTH, b.WIDTH) = (la, wa), (lb, wb)
     dt = 0.05
-    kept, _ = FastRoad._may_touch([a, b], np.array([0]), np.array([1]), np.array([va, vb]) * dt)
+    kept, _ = FastRoad._may_touch(FastRoad._collision_rows([a, b])[:, :5], np.array([0]), np.array([1]), np.array([va, vb]) * dt)
     if len(kept) == 0:
         intersecting, will_intersect, _ = a._is_colliding(b, dt)
         assert not intersecting and not will_intersect

@@ -173,7 +173,7 @@ def arc_length(path: np.ndarray) -> np.ndarray:
     the 16 × 571-point candidate paths of an Alg. 2 step, several times the arithmetic."""
     path = np.asarray(path, dtype=np.float64)
     P = path.shape[-2]
-    if P == 0 or path.size == 0:
+    if path.size == 0:
         return np.zeros(path.shape[:-1])
     rows = np.ascontiguousarray(path).reshape(-1, P, 2)
     return _arc_length_rows(rows).reshape(path.shape[:-1])

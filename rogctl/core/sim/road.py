@@ -138,26 +138,31 @@ class FastRoad(Road):
         others = npcs + [o for o in self.objects if o.collidable]
         if len(npcs) < 1 or len(others) < 2:
             return
-        pos = np.array([o.position for o in others])
-        speed = np.array([abs(getattr(o, "speed", 0.0)) for o in others])
-        rad = np.array([o.diagonal for o in others]) / 2 + speed * dt
+        rows = self._collision_rows(others)
+        pos, travel = rows[:, :2], rows[:, 5] * dt
+        rad = rows[:, 6] / 2 + travel
         d2 = ((pos[:, None] - pos[None]) ** 2).sum(-1)
         close = d2 <= (rad[:, None] + rad[None]) ** 2
         n = len(npcs)
         ii, jj = np.nonzero(np.triu(close[:n], k=1))
         if len(ii):
-            ii, jj = self._may_touch(others, ii, jj, speed * dt)
+            ii, jj = self._may_touch(rows[:, :5], ii, jj, travel)
         for i, j in zip(ii.tolist(), jj.tolist()):
             npcs[i].handle_collisions(others[j], dt)
 
     @staticmethod
-    def _may_touch(others, ii: np.ndarray, jj: np.ndarray, travel: np.ndarray):
-        """The pairs ``(ii, jj)`` of ``others`` that highway-env's polygon test could find touching in this
-        step (or about to). Box i grown on every side by both objects' travel in the step (``travel (N,)``
-        [m]) plus :data:`PREFILTER_SLACK_M` still apart from box j (one exact separating-axis test for
-        all pairs) → on that axis the two boxes stay apart however each moves in the step, so
+    def _collision_rows(objects) -> np.ndarray:
+        """``(N, 7)`` per object, in one pass: its box (x, y, length, width, yaw — the :class:`Box`
+        layout), |speed| [m/s] and highway-env's ``diagonal`` [m]."""
+        return np.array([(*o.position, o.LENGTH, o.WIDTH, o.heading, abs(getattr(o, "speed", 0.0)), o.diagonal) for o in objects], dtype=np.float64).reshape(-1, 7)
+
+    @staticmethod
+    def _may_touch(boxes: np.ndarray, ii: np.ndarray, jj: np.ndarray, travel: np.ndarray):
+        """The pairs ``(ii, jj)`` of ``boxes (N, 5)`` that highway-env's polygon test could find touching in
+        this step (or about to). Box i grown on every side by both objects' travel in the step (``travel
+        (N,)`` [m]) plus :data:`PREFILTER_SLACK_M` still apart from box j (one exact separating-axis test
+        for all pairs) → on that axis the two boxes stay apart however each moves in the step, so
         ``handle_collisions`` would find them neither intersecting nor about to and change nothing."""
-        boxes = np.array([(*o.position, o.LENGTH, o.WIDTH, o.heading) for o in others], dtype=np.float64)
         a, b = boxes[ii], boxes[jj]
         grow = 2.0 * (travel[ii] + travel[jj] + PREFILTER_SLACK_M)
         a[:, Box.LENGTH] += grow
