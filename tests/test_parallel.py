@@ -205,6 +205,30 @@ def test_pool_workers_start_warmed_up_in_the_callers_directory(tmp_path, monkeyp
     assert len({r["pid"] for r in results.values()}) == 2 and {r["cwd"] for r in results.values()} == {str(tmp_path)}
 
 
+@dataclass(frozen=True)
+class RunExitHandlers:
+    """A picklable task: run the exit handlers of the worker process that runs it, then return."""
+
+    def __call__(self, x: int) -> str:
+        import atexit
+
+        atexit._run_exitfuncs()
+        return "outlived its exit handlers"
+
+
+def test_only_the_forkserver_exits_without_teardown():
+    """The forkserver ends at once when its stage has gone (core/warmup.py, _exit_now), instead of
+    holding the stage's stdout and stderr through Python's teardown. A pool worker is a fork of the
+    server and has its exit handlers: running them ends the worker on the spot, which the pool
+    reports as a dead worker. This process imported the warm-up module too, without that handler."""
+    from rogctl.core import warmup
+
+    assert not warmup._in_forkserver()
+    results, failures = fan_out(RunExitHandlers(), range(2), workers=2)
+    assert results == {} and len(failures) == 2
+    assert all(f.error.startswith("worker process died") for f in failures)
+
+
 _KILLED_PARENT = """
 import sys, time
 sys.path.insert(0, sys.argv[1])
