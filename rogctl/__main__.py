@@ -6,8 +6,41 @@ imported the CLI at its top would cost each worker ~0.25 s of typer and rich bef
 The CLI is imported when :func:`main` is called.
 """
 
+import sys
+
+#: The commands that fan routes out over the process pool, and the options that say whether they will.
+ROUTE_STAGES = ("evaluate", "collect", "diagnose")
+_POOL_OPTIONS = ("--workers", "--backend")
+
+
+def start_route_workers_early(argv: list[str]) -> None:
+    """Start the process pool's forkserver now if ``argv`` (the arguments after ``rogctl``) runs a
+    route stage on the pool, before the CLI is imported.
+
+    The server's warm-up (:mod:`rogctl.core.warmup`, ~1 s) is what a pooled stage's first route waits
+    for; begun here, it overlaps the ~0.15 s in which this process imports typer, rich and the
+    commands, on the other core. Only a hint: the command itself reads the same options with typer
+    and starts the server if this did not (``start_route_workers``), and arguments this does not
+    understand (``--help``, a ``--workers`` that is not a positive number) start nothing here."""
+    if not argv or argv[0] not in ROUTE_STAGES or "--help" in argv:
+        return
+    options: dict[str, str] = {}
+    args = iter(argv[1:])
+    for arg in args:
+        name, eq, value = arg.partition("=")
+        if name in _POOL_OPTIONS:
+            options[name] = value if eq else next(args, "")
+    workers = options.get("--workers")
+    if workers is not None and not (workers.isdigit() and int(workers) > 0):
+        return
+    from rogctl.core.parallel import default_workers, start_worker_server, uses_pool
+
+    if uses_pool(options.get("--backend", "local"), int(workers) if workers else default_workers()):
+        start_worker_server()
+
 
 def main() -> None:
+    start_route_workers_early(sys.argv[1:])
     from rogctl.cli import run
 
     run()

@@ -105,6 +105,36 @@ def test_pool_workers_of_the_rogctl_command_do_not_import_the_cli(tmp_path):
     assert version.returncode == 0 and version.stdout.startswith("rogctl ")
 
 
+@pytest.mark.parametrize(
+    "argv,starts",
+    [
+        (["evaluate", "--driver", "rog"], True),  # default: all (here 2) cores
+        (["collect", "--trigger", "infraction", "--workers", "2"], True),
+        (["diagnose", "--backend=local", "--workers=2"], True),
+        (["evaluate", "--workers", "1"], False),
+        (["evaluate", "--workers=1"], False),
+        (["collect", "--backend", "ray"], False),
+        (["evaluate", "--workers", "0"], False),  # refused by the command itself
+        (["evaluate", "--workers", "two"], False),
+        (["evaluate", "--help"], False),
+        (["report", "--workers", "2"], False),  # not a route stage
+        ([], False),
+    ],
+)
+def test_the_rogctl_script_starts_the_pools_forkserver_before_the_cli_only_for_a_pooled_stage(argv, starts, monkeypatch):
+    """``rogctl/__main__.py`` reads ``--workers`` and ``--backend`` itself to start the forkserver's warm-up
+    before typer is imported; it must start it exactly when the command's own check would
+    (``start_route_workers``, here with 2 cores)."""
+    import rogctl.__main__ as script
+    from rogctl.core import parallel
+
+    started = []
+    monkeypatch.setattr(parallel, "start_worker_server", lambda: started.append(True))
+    monkeypatch.setattr(parallel, "default_workers", lambda: 2)
+    script.start_route_workers_early(argv)
+    assert started == ([True] if starts else [])
+
+
 _EXIT_PROBE = """
 import atexit, sys, threading, time
 from rogctl.cli import run
