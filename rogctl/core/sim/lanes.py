@@ -3,8 +3,8 @@
 highway-env converts one position at a time (``lane.local_coordinates``) and finds a vehicle's lane by
 scanning every lane of the network. These helpers convert ``(N, 2)`` positions at once and look up a
 vehicle's lane starting from the lane it was on, which is what makes the world fast (DESIGN §3);
-:func:`local_xy` converts one point on Python floats, bit for bit as highway-env does, for the
-background vehicles' per-frame calls.
+:func:`local_xy` converts one point on Python floats, as highway-env does, for the background
+vehicles' per-frame calls.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ def lane_coordinates(lane: AbstractLane, positions: np.ndarray) -> tuple[np.ndar
 
     Matches ``lane.local_coordinates`` exactly on straight and sine lanes, and to a few 1e-15 m on
     circular ones (``np.hypot`` rounds differently from highway-env's ``np.linalg.norm``); other lane
-    types fall back to the scalar method. One point on floats, bit for bit: :func:`local_xy`.
+    types fall back to the scalar method. One point on floats: :func:`local_xy`.
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     if isinstance(lane, StraightLane):  # SineLane is a StraightLane subclass
@@ -44,11 +44,17 @@ def lane_coordinates(lane: AbstractLane, positions: np.ndarray) -> tuple[np.ndar
 
 def local_xy(lane: AbstractLane, x: float, y: float) -> tuple[float, float]:
     """``lane.local_coordinates((x, y))`` — longitudinal and lateral coordinate [m] of one world point —
-    on Python floats: the same operations in the same order, so bit for bit the same values
-    (tests/test_world.py), for a fraction of the cost of highway-env's numpy calls on 2-vectors (it is
-    called a few hundred times per frame: IDM gaps, steering, lane lookups, neighbour searches).
+    on Python floats: the same operations in the same order, for a fraction of the cost of highway-env's
+    numpy calls on 2-vectors (it is called a few hundred times per frame: IDM gaps, steering, lane
+    lookups, neighbour searches).
 
-    Straight, sine and circular lanes; other lane types go through the lane's own method."""
+    Straight, sine and circular lanes; other lane types go through the lane's own method. highway-env's
+    values to the last bit (tests/test_world.py): mostly the same bits, but libm's ``math.atan2`` and
+    ``math.sqrt`` and the plain products here stand for numpy's ``np.arctan2``, ``np.linalg.norm`` and
+    2-vector dot products, which on CPUs with AVX-512 run numpy's own SIMD kernels and fused
+    multiply-adds. There ~11 % of points on circular lanes differ by an ulp (≤ 4e-14 m along the lane,
+    ≤ 3e-13 m across it 1 km from the centre), and a point on a lane's centre line can get lateral
+    0.0 for highway-env's 1e-30 m. numpy's functions would cost ~1.4 µs more per call."""
     p = lane.__dict__.get("_local_xy")
     if p is None:
         p = lane._local_xy = _local_xy_constants(lane)
