@@ -20,9 +20,10 @@ from highway_env.road.road import LaneIndex, RoadNetwork
 def lane_coordinates(lane: AbstractLane, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Longitudinal and lateral lane coordinates ``(N,)``, ``(N,)`` [m] of world positions ``(N, 2)``.
 
-    Matches ``lane.local_coordinates`` exactly on straight and sine lanes, and to a few 1e-15 m on
-    circular ones (``np.hypot`` rounds differently from highway-env's ``np.linalg.norm``); other lane
-    types fall back to the scalar method. One point on floats: :func:`local_xy`.
+    Matches ``lane.local_coordinates`` exactly on straight and sine lanes, and to the last bit on
+    circular ones (``np.hypot`` rounds differently from highway-env's ``np.linalg.norm``: ≤ 3e-13 m
+    1 km from the centre, on 14 % of 5,700 points here); other lane types fall back to the scalar
+    method. One point on floats: :func:`local_xy`.
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     if isinstance(lane, StraightLane):  # SineLane is a StraightLane subclass
