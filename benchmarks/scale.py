@@ -17,6 +17,9 @@ this machine's two cores just before and just after the runs (2.0 when both are 
 machine then, not a bound on the runs in between.
 ``speedup_1_to_2_parts`` says where a speedup below 2 comes from (:func:`speedup_parts`): routes that
 drove slower with both workers busy than alone, or workers idle at start-up and in the tail.
+``overhead_s_every_round`` is each run's wall time less its routes' driving time per worker: what the
+configuration pays besides the routes (start-up, warm-up, tail), which a machine's changing speed
+moves far less than the walls.
 
 The four runs go round :data:`ROUNDS` times (``--rounds N``), one after another in each round, and each
 configuration's routes/s is that of its fastest run: what else runs on the machine only ever adds time,
@@ -166,6 +169,7 @@ def main(rounds: int = ROUNDS) -> dict:
     has_ray = importlib.util.find_spec("ray") is not None
     if has_ray:
         runs += [("ray_2", 2, "ray"), ("ray_2_warm", 2, "ray")]
+    workers_of = {name: workers for name, workers, _ in runs}
     done = {name: [] for name, _, _ in runs}  # name → (wall [s], route seconds) of each round's run
     ray_start_s, ray_stop_s = [], []  # the warm instance's ray.init and ray.shutdown, timed around its run
     first_data, identical = None, True  # every run's data against the first run's
@@ -208,6 +212,9 @@ def main(rounds: int = ROUNDS) -> dict:
         "wall_s_every_round": {name: [round(w, 2) for w in ws] for name, ws in all_walls.items()},
         # the routes' own driving time in the workers; wall − route_s / workers ≈ start-up + tail
         "route_s_every_round": {name: [round(driving_s(r), 2) for _, r in ds] for name, ds in done.items()},
+        # what each run paid besides driving, wall − route_s / workers [s]: start-up, warm-up, tail. It
+        # moves far less with the machine's speed than the walls do (a slower machine slows the routes).
+        "overhead_s_every_round": {name: [round(w - driving_s(r) / workers_of[name], 2) for w, r in ds] for name, ds in done.items()},
         "routes_per_s": {name: round(r, 4) for name, r in rps.items()},
         "speedup_1_to_2": round(speedup, 3),
         "speedup_1_to_2_every_round": per_round("local_1", "local_2"),
