@@ -92,8 +92,9 @@ def test_sigkill_after_the_first_route_then_rerun_gives_the_uninterrupted_artifa
 
 @pytest.mark.e2e
 def test_ctrl_c_stops_a_pool_run_and_a_rerun_finishes_it(tmp_path):
-    # three short routes on two workers: when the first is done, the third has only just started
-    short = ["evaluate", "--driver", "pdm_lite", "--benchmark", "train", "--profile", TINY, "--max-frames", 150]
+    # three short routes on two workers: when the first is done, the third has only just started (the
+    # next marker comes ~0.25 s later here; the stage writes its first result at once: warm_up_writes)
+    short = ["evaluate", "--driver", "pdm_lite", "--benchmark", "train", "--profile", TINY, "--max-frames", 300]
     reference = tmp_path / "reference.parquet"
     assert run_cli([*short, "--workers", 1, "--out", reference]) == 0
     out = tmp_path / "eval.parquet"

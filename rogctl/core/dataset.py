@@ -302,6 +302,16 @@ def _conform(data: Any, schema: Schema) -> pa.Table:
     return pa.Table.from_arrays(arrays, schema=schema.fields)
 
 
+def warm_up_writes() -> None:
+    """Pay now what this process's first table write would: pyarrow imports pandas on its first
+    conversion of Python values (~0.2 s here, pandas objects or not) and loads its Parquet writer.
+
+    A pooled route stage calls it while the pool's forkserver warms up, when this process would only
+    wait: its first finished route is then written as soon as it arrives, like every later one,
+    instead of ~0.2 s later while the next routes finish unrecorded (a Ctrl-C then loses them)."""
+    pq.write_table(pa.Table.from_arrays([pa.array([0.0])], names=["x"]), pa.BufferOutputStream())
+
+
 def write_table(
     path: os.PathLike | str, table_or_dict: TableLike, schema_name: str, provenance: Mapping[str, Any]
 ) -> Path:

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rogctl.core.dataset import ShardStore, sha256_file
-from rogctl.core.parallel import TaskFailure, run_tasks
+from rogctl.core.dataset import ShardStore, sha256_file, warm_up_writes
+from rogctl.core.parallel import TaskFailure, run_tasks, uses_pool
 from rogctl.core.sim.benchmarks import RouteSpec, route_budget_s
 
 
@@ -82,6 +82,8 @@ def run_route_stage(
 
     parallel = backend.backend == "ray" or backend.workers > 1
     cost = (lambda s: route_budget_s(s, world_config)) if parallel and len(todo) > 1 else None
+    if uses_pool(backend.backend, backend.workers) and len(todo) > 1:
+        warm_up_writes()  # while the pool's forkserver warms up (the command started it)
     failures = run_tasks(
         _Timed(task), todo, key=lambda s: s.route_id, on_result=keep,
         workers=backend.workers, backend=backend.backend, address=backend.address, cost=cost,
