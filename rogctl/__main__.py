@@ -20,7 +20,7 @@ def start_route_workers_early(argv: list[str]) -> None:
     The server's warm-up (:mod:`rogctl.core.warmup`, ~1 s) is what a pooled stage's first route waits
     for; begun here, it overlaps the ~0.15 s in which this process imports typer, rich and the
     commands, on the other core. Only a hint: the command itself reads the same options with typer
-    and starts the server if this did not (``start_route_workers``), and arguments this does not
+    and makes the same call if this did not (``start_route_workers``), and arguments this does not
     understand (``--help``, a ``--workers`` that is not a positive number) start nothing here."""
     if not argv or argv[0] not in ROUTE_STAGES or "--help" in argv:
         return
@@ -33,10 +33,9 @@ def start_route_workers_early(argv: list[str]) -> None:
     workers = options.get("--workers")
     if workers is not None and not (workers.isdigit() and int(workers) > 0):
         return
-    from rogctl.core.parallel import default_workers, start_worker_server, uses_pool
+    from rogctl.core.parallel import start_worker_server_for
 
-    if uses_pool(options.get("--backend", "local"), int(workers) if workers else default_workers()):
-        start_worker_server()
+    start_worker_server_for(options.get("--backend", "local"), int(workers) if workers else None)
 
 
 def main() -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import atexit
-import os
 import sys
 import threading
 
@@ -12,6 +11,7 @@ import typer
 from rogctl import __version__
 from rogctl.commands import render, scenarios
 from rogctl.core.allocator import tune_malloc
+from rogctl.core.process_exit import exit_now
 
 app = typer.Typer(
     name="rogctl",
@@ -101,12 +101,7 @@ def run() -> None:
         print(code, file=sys.stderr)
         code = 1
     atexit._run_exitfuncs()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):  # a closed pipe (rogctl … | head): nothing more to say
-            pass
-    os._exit(code)
+    exit_now(code)
 
 
 if __name__ == "__main__":

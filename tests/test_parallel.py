@@ -217,7 +217,7 @@ class RunExitHandlers:
 
 
 def test_only_the_forkserver_exits_without_teardown():
-    """The forkserver ends at once when its stage has gone (core/warmup.py, _exit_now), instead of
+    """The forkserver ends at once when its stage has gone (core/warmup.py, process_exit.exit_now), instead of
     holding the stage's stdout and stderr through Python's teardown. A pool worker is a fork of the
     server and has its exit handlers: running them ends the worker on the spot, which the pool
     reports as a dead worker. This process imported the warm-up module too, without that handler."""

@@ -109,10 +109,9 @@ def start_route_workers(workers: int | None, backend: str) -> None:
     """Start the process pool's forkserver (core/parallel.py) first thing in a route-stage command: its
     warm-up (:mod:`rogctl.core.warmup`, 3.5–5 s of CPU here) then runs while the command imports, checks
     its inputs and estimates the routes' costs, and every worker forks from it warm."""
-    from rogctl.core.parallel import default_workers, start_worker_server, uses_pool
+    from rogctl.core.parallel import start_worker_server_for
 
-    if uses_pool(backend, workers or default_workers()):
-        start_worker_server()
+    start_worker_server_for(backend, workers)
 
 
 BackendOption = typer.Option("local", "--backend", help="local (process pool of --workers) or ray (needs the rogctl[ray] extra).")

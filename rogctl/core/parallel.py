@@ -210,6 +210,14 @@ def start_worker_server() -> None:
     _forkserver.ensure_running()  # (re)starts it unless it runs
 
 
+def start_worker_server_for(backend: str, workers: int | None) -> None:
+    """:func:`start_worker_server` if a stage on ``backend`` with ``workers`` (None: all cores) runs its
+    routes in the process pool: what a route-stage command does first thing, so that the server warms
+    up while the command prepares the run (``rogctl/__main__.py`` does it before the CLI is imported)."""
+    if uses_pool(backend, workers or default_workers()):
+        start_worker_server()
+
+
 def _new_pool(workers: int) -> ProcessPoolExecutor:
     start_worker_server()
     return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("forkserver"), initializer=_worker_init, initargs=(os.getpid(),))

@@ -22,14 +22,20 @@ that meets it, so it is not raised here (where it would stop the forkserver, and
 of the process).
 
 In the forkserver, importing it also makes the server exit without Python's teardown of the
-interpreter (:func:`_exit_now`), as the ``rogctl`` command itself does (``rogctl.cli.run``).
+interpreter once its last client (the stage) has gone (:func:`~rogctl.core.process_exit.exit_now`).
+The teardown of what the warm-up loaded takes 0.25–0.4 s here, during which the server still holds
+the stage's stdout and stderr (it inherited them): a pipe or ``subprocess.run(capture_output=True)``
+reading the stage's output waited that long after the stage itself had exited. The server has nothing
+else to do at exit: its workers are plain forks that end by themselves (``os._exit``), and it writes
+nothing but a failed fork's traceback, which the flush keeps.
 """
 
 from __future__ import annotations
 
 import atexit
-import os
 import sys
+
+from rogctl.core.process_exit import exit_now
 
 #: Modules that route stages' tasks pickle by reference (imported, not only warmed up).
 STAGE_MODULES = ("rogctl.core.evaluate", "rogctl.core.collect", "rogctl.core.diagnose")
@@ -63,7 +69,7 @@ WARMED = warm_up()
 
 def _in_forkserver() -> bool:
     """Whether this is the process pool's forkserver importing its preload (``multiprocessing.forkserver.main``
-    is on the stack): the one process whose exit :func:`_exit_now` may take over."""
+    is on the stack): the one process whose exit this module takes over."""
     from multiprocessing import forkserver
 
     frame = sys._getframe()
@@ -74,22 +80,5 @@ def _in_forkserver() -> bool:
     return False
 
 
-def _exit_now() -> None:
-    """End the forkserver at once when its last client (the stage) has gone.
-
-    Python's teardown would free, one object at a time, every module the warm-up loaded: 0.25–0.4 s
-    here, during which the server still holds the stage's stdout and stderr (it inherited them). A
-    pipe or ``subprocess.run(capture_output=True)`` reading the stage's output waits that long after
-    the stage itself has exited. The server has nothing else to do at exit: its workers are plain
-    forks that end by themselves (``os._exit``), and it writes nothing but a failed fork's traceback,
-    which the flush keeps."""
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    os._exit(0)
-
-
 if _in_forkserver():
-    atexit.register(_exit_now)  # registered last, so it runs first: the server's other exit handlers have nothing to do
+    atexit.register(exit_now, 0)  # registered last, so it runs first: the server's other exit handlers have nothing to do
