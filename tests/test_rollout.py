@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from rogctl.core.control import DrivingController
 from rogctl.core.geometry import PathTable, arc_length, boxes_overlap, make_boxes
@@ -188,6 +190,34 @@ def test_brake_modes_at_one_target_equal_their_own_rollouts(speed, v_target):
     braked = bool(both.controls[1, :, 1].any())
     assert braked == (speed > 1.1 * v_target) and not both.controls[0, :, 1].any()
     assert np.array_equal(both.poses[0], both.poses[1]) == (not braked)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    speed=st.floats(0.0, 20.0),
+    start_y=st.floats(-1.0, 1.0),
+    history=st.sampled_from([0, 1, 4, 7, 25]),  # PID windows empty, part-filled (6 lateral, 20 longitudinal), full
+    rows=st.lists(st.tuples(st.integers(0, 2), st.sampled_from([0.0, 0.25, 0.5, 1.0, 1.3]), st.booleans()), min_size=1, max_size=10),
+)
+@example(speed=14.0, start_y=0.5, history=0, rows=[(0, 0.5, True), (0, 0.25, True), (0, 0.0, True), (0, 1.0, False), (0, 1.0, True), (1, 0.5, False)])
+def test_candidates_that_share_a_path_equal_their_own_rollouts_to_the_bit(speed, start_y, history, rows):
+    """Candidates on one path whose target speeds ask the same of the controller for a while (all brake,
+    or all far below their targets) are driven once for those frames and go on from there
+    (``rollout._rollout_rows``): every row still equals its own one-row rollout to the last bit — with
+    brakes allowed or not, from a controller with any history (``history`` frames: windows part-filled
+    or full), whatever the order of the rows."""
+    controller = DrivingController()
+    paths = np.stack([p[:900] for p in (straight(), curved(), straight(y=1.5))])
+    index = np.array([r[0] for r in rows])
+    v_targets = np.array([f * speed for _, f, _ in rows])
+    allow = np.array([r[2] for r in rows])
+    state = np.array([0.0, start_y, 0.0, speed])
+    cs = warm_state(controller, state, paths[0], speed, frames=history)
+    batch = ego_rollout(state, paths, v_targets, 50, cs, controller, allow_brake=allow, path_index=index)
+    for b in range(len(rows)):
+        one = ego_rollout(state, paths[index[b]][None], v_targets[b : b + 1], 50, cs, controller, allow_brake=allow[b])
+        for name in ("poses", "speeds", "controls"):
+            assert np.array_equal(getattr(batch, name)[b], getattr(one, name)[0]), (b, name)
 
 
 def test_shared_paths_equal_repeated_paths():

@@ -192,15 +192,25 @@ class LateralController:
 
 
 @njit(cache=True, error_model="numpy")
-def longitudinal_update(speed, desired, brake_below, window, total, count, params):
-    """One frame of the longitudinal controller for one vehicle: brake when the desired speed [m/s] is
-    below ``brake_below`` or the vehicle is ρ× too fast, else throttle from the PID of the speed error
-    (clipped to [0, clip_delta]). The PID steps every frame, braking or not, as in SimLingo, so its
-    window stays continuous across brake phases. Returns ``(throttle, brake, total, count)``;
-    ``params``: :meth:`LongitudinalParams.values`. Compiled, like :func:`lateral_update`."""
+def longitudinal_inputs(speed, desired, brake_below, params):
+    """What the longitudinal controller makes of the desired speed [m/s] at ``speed`` [m/s]:
+    ``(brake, error)`` — brake when the desired speed is below ``brake_below`` or the vehicle is ρ× too
+    fast; the PID's error, the speed error clipped to [0, clip_delta]. All that the desired speed does
+    in :func:`longitudinal_update`: two vehicles in the same state whose inputs agree take the same step
+    (which the rollout's candidates that share a path use, ``rollout._rollout_rows``)."""
     kp, ki, kd, brake_ratio, clip_delta, clip_throttle = params
-    brake = desired < brake_below or speed > brake_ratio * desired
-    out, total, count = pid_update(window, total, count, min(max(desired - speed, 0.0), clip_delta), kp, ki, kd)
+    return desired < brake_below or speed > brake_ratio * desired, min(max(desired - speed, 0.0), clip_delta)
+
+
+@njit(cache=True, error_model="numpy")
+def longitudinal_update(speed, desired, brake_below, window, total, count, params):
+    """One frame of the longitudinal controller for one vehicle: brake, or throttle from the PID of the
+    speed error, as :func:`longitudinal_inputs` says. The PID steps every frame, braking or not, as in
+    SimLingo, so its window stays continuous across brake phases. Returns ``(throttle, brake, total,
+    count)``; ``params``: :meth:`LongitudinalParams.values`. Compiled, like :func:`lateral_update`."""
+    kp, ki, kd, brake_ratio, clip_delta, clip_throttle = params
+    brake, error = longitudinal_inputs(speed, desired, brake_below, params)
+    out, total, count = pid_update(window, total, count, error, kp, ki, kd)
     throttle = 0.0 if brake else min(max(out, 0.0), clip_throttle)  # no throttle while braking
     return throttle, 1.0 if brake else 0.0, total, count
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from rogctl.core.control import ControllerState, DrivingController, lateral_update, longitudinal_update
+from rogctl.core.control import ControllerState, DrivingController, lateral_update, longitudinal_inputs, longitudinal_update
 from rogctl.core.geometry import PREFILTER_SLACK_M, Box, PathTable, make_boxes, obb_apart
 from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, actor_steps, pose_step, speed_step
 from rogctl.core.sim.actors import ActorArrays, ActorKind
@@ -107,21 +107,90 @@ class EgoRollout:
 
 
 @njit(cache=True, error_model="numpy")
+def _siblings(path_index, hint):
+    """Candidates that start alike — the same path and the same first segment to search around — and so
+    drive alike while their target speeds ask the same of the longitudinal controller. Returns
+    ``first (B,)``: the first candidate that starts like b (b itself if none before it), and ``source
+    (B,)`` bool: whether a later candidate starts like b (whose frames b may then hand on)."""
+    B = len(path_index)
+    first, last = np.arange(B), np.arange(B)
+    for b in range(B):
+        for j in range(b):
+            if first[j] == j and path_index[j] == path_index[b] and hint[j] == hint[b]:
+                first[b] = j
+                last[j] = b
+                break
+    source = np.zeros(B, dtype=np.bool_)
+    for b in range(B):
+        source[b] = last[first[b]] > b
+    return first, source
+
+
+@njit(cache=True, error_model="numpy")
+def _frames_alike(v0, speeds, s, b, v_targets, allow_brake, brake_below, lon_params):
+    """How many first frames candidate b drives exactly as candidate s, which starts like it
+    (:func:`_siblings`) and is rolled out (``speeds (B, H)``, ``v0`` the speed before frame 0): frame
+    after frame both are in the same state as long as :func:`longitudinal_inputs` of their target speeds
+    agree at s's speed — and the brake, where it fires, is allowed for both or for neither."""
+    H = speeds.shape[1]
+    for k in range(H):
+        v = v0 if k == 0 else speeds[s, k - 1]
+        brake_b, error_b = longitudinal_inputs(v, v_targets[b], brake_below, lon_params)
+        brake_s, error_s = longitudinal_inputs(v, v_targets[s], brake_below, lon_params)
+        if brake_b != brake_s or brake_b * allow_brake[b] != brake_s * allow_brake[s] or error_b != error_s:
+            return k
+    return H
+
+
+@njit(cache=True, error_model="numpy")
 def _rollout_rows(paths, cum, path_index, hint, state, v_targets, allow_brake, horizon, lat_window, lat_total, lat_count,
                   lon_window, lon_total, lon_count, brake_below, dt, lat_params, lon_params, ego_params):  # fmt: skip
     """The frame loop of :func:`ego_rollout`, compiled: candidate by candidate, frame by frame, the
     deployed controllers (:func:`longitudinal_update`, :func:`lateral_update`) and the ego model
-    (:func:`speed_step`, :func:`pose_step`) — the functions the sim calls, on one vehicle at a time."""
+    (:func:`speed_step`, :func:`pose_step`) — the functions the sim calls, on one vehicle at a time.
+
+    A candidate that starts like an earlier one (:func:`_siblings`: Alg. 2's target speeds along one
+    path, PDM-Lite's forecast and plan rows) takes the frames it would drive exactly as that one
+    (:func:`_frames_alike`; of several, the longest run) and goes on from that one's state: the same
+    numbers, computed once. So a candidate that may hand frames on records its controller state
+    before each frame (``snap``: the PID windows and totals, the path segment; the pose and speed are
+    the rollout's own)."""
     B, H = len(path_index), horizon
     poses, speeds, controls = np.empty((B, H, 3)), np.empty((B, H)), np.empty((B, H, 3))
     front_wb, rear_wb, steer_gain, brake_threshold, brake_accel, throttle_accel, drag = ego_params
+    WL, WN = len(lat_window), len(lon_window)
+    first, source = _siblings(path_index, hint)
+    row = np.cumsum(source) - 1  # candidate b's row of ``snap`` (where source[b])
+    snap = np.empty((source.sum(), H, WL + WN + 3))
     for b in range(B):
         g = path_index[b]
         path, c = paths[g], cum[g]
-        lat_w, lon_w = lat_window.copy(), lon_window.copy()
-        lat_t, lat_n, lon_t, lon_n = lat_total, lat_count, lon_total, lon_count
-        xy, yaw, v, seg = state[0] + 1j * state[1], state[2], state[3], hint[b]
-        for k in range(H):
+        start, src = 0, -1
+        for s in range(first[b], b):
+            if first[s] == first[b]:
+                alike = _frames_alike(state[3], speeds, s, b, v_targets, allow_brake, brake_below, lon_params)
+                if alike > start:
+                    start, src = alike, s
+        if src >= 0:
+            poses[b, :start], speeds[b, :start], controls[b, :start] = poses[src, :start], speeds[src, :start], controls[src, :start]
+            if source[b]:
+                snap[row[b], :start] = snap[row[src], :start]
+            if start == H:
+                continue
+            saved = snap[row[src], start]
+            lat_w, lon_w = saved[:WL].copy(), saved[WL : WL + WN].copy()
+            lat_t, lon_t, seg = saved[WL + WN], saved[WL + WN + 1], np.int64(saved[WL + WN + 2])
+            xy, yaw, v = complex(poses[src, start - 1, 0], poses[src, start - 1, 1]), poses[src, start - 1, 2], speeds[src, start - 1]
+        else:
+            lat_w, lon_w = lat_window.copy(), lon_window.copy()
+            lat_t, lon_t, seg = lat_total, lon_total, hint[b]
+            xy, yaw, v = state[0] + 1j * state[1], state[2], state[3]
+        lat_n, lon_n = min(lat_count + start, WL), min(lon_count + start, WN)  # the PIDs count one error a frame
+        for k in range(start, H):
+            if source[b]:
+                saved = snap[row[b], k]
+                saved[:WL], saved[WL : WL + WN] = lat_w, lon_w
+                saved[WL + WN], saved[WL + WN + 1], saved[WL + WN + 2] = lat_t, lon_t, seg
             throttle, brake, lon_t, lon_n = longitudinal_update(v, v_targets[b], brake_below, lon_w, lon_t, lon_n, lon_params)
             brake = brake * allow_brake[b]
             v_next, distance = speed_step(v, throttle, brake, dt, brake_threshold, brake_accel, throttle_accel, drag)
@@ -185,6 +254,12 @@ def ego_rollout(
     ~5 ms for one candidate over 50 frames; iterating all H frames at once towards the loop's fixed point
     was tried and does not converge usefully (an error in one frame's pose grows through the PID into
     the next frames instead of dying out).
+
+    Candidates on one path (``path_index``) drive alike for as long as their target speeds ask the
+    same of the longitudinal controller — Alg. 2's {0.5 v, 0.25 v, 0} all brake at first; PDM-Lite's
+    throttle-only forecast and its plan cruise alike until the brake rule fires —, and those frames
+    are computed once (:func:`_rollout_rows`), to the same numbers: 46 % less time for the 46
+    junction candidates of ``benchmarks/rollout.py``, none lost where no two candidates share a path.
 
     ``tests/test_rollout.py`` pins this function to :meth:`DrivingController.controls` + :func:`ego_step`
     and to the simulated ego.
