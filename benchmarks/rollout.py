@@ -4,7 +4,7 @@ Scene: a 4-lane road, the ego at 15 m/s in lane 2, a crashed car across its lane
 cannot avoid it) and 30 vehicles within 50 m. RoG runs with the junction target speeds {0.5 v, 0.25 v, 0}
 so that Alg. 2 has its full 3 × 15 candidates + nominal braking = 46 plans × 50 frames × 30 actors.
 
-Reports the batched and looped evaluation times (same inputs, same results asserted), their ratio
+Reports the batched and looped evaluation times (same inputs, the same results to the bit asserted), their ratio
 (target ≥ 20×) and the median time of one full RoG replanning step — ``RogExpert.expand``: Local-Shift,
 lane validity, the batched rollout, the collision check and the choice (target ≤ 5 ms).
 
@@ -62,7 +62,8 @@ def main() -> dict:
     args = (plan.ego, cands, expert.config.plan_horizon, expert.state, expert.controller, actors, (world.ego.LENGTH, world.ego.WIDTH))
 
     batch, loop = evaluate_candidates(*args), evaluate_candidates_loop(*args)
-    np.testing.assert_allclose(batch[0].poses, loop[0].poses, atol=1e-9)
+    for name in ("poses", "speeds", "controls"):  # to the bit: the batch computes each candidate's own numbers
+        np.testing.assert_array_equal(getattr(batch[0], name), getattr(loop[0], name))
     for a, b in zip(batch[1:], loop[1:]):
         np.testing.assert_array_equal(a, b)
 
