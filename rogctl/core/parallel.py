@@ -96,9 +96,10 @@ def check_backend(backend: str, address: str | None = None, workers: int = 1) ->
         _import_ray()
 
 
-def uses_pool(backend: str, workers: int) -> bool:
-    """Whether :func:`run_tasks` runs more than one item in a process pool (else in this process or on Ray)."""
-    return backend == "local" and workers > 1
+def uses_pool(backend: str, workers: int, items: int = 2) -> bool:
+    """Whether :func:`run_tasks` runs ``items`` items in a process pool (else in this process or on Ray):
+    more than one, on more than one local worker."""
+    return backend == "local" and workers > 1 and items > 1
 
 
 def run_tasks(
@@ -124,7 +125,7 @@ def run_tasks(
     items = list(items)
     if not items:
         return []
-    pooled = uses_pool(backend, workers) and len(items) > 1
+    pooled = uses_pool(backend, workers, len(items))
     if pooled:
         # The forkserver warms up while the costs are estimated here. The pool itself comes after:
         # starting a worker waits until the server has forked it, i.e. until its warm-up is done.

@@ -82,7 +82,7 @@ def run_route_stage(
 
     parallel = backend.backend == "ray" or backend.workers > 1
     cost = (lambda s: route_budget_s(s, world_config)) if parallel and len(todo) > 1 else None
-    if uses_pool(backend.backend, backend.workers) and len(todo) > 1:
+    if uses_pool(backend.backend, backend.workers, len(todo)):
         warm_up_writes()  # while the pool's forkserver warms up (the command started it)
     failures = run_tasks(
         _Timed(task), todo, key=lambda s: s.route_id, on_result=keep,
