@@ -3,8 +3,8 @@
 For a few quick `id` routes, the RoG expert drives once while we time its ``act`` and the world's
 ``step`` separately in the same run (same frames, same scene). Target (issue 3): the expert's cost per
 frame at most the world's own step cost (overhead ratio ≤ 1×). ``rollout_share`` is the part of
-``act`` spent in ``ego_rollout`` (PDM-Lite's per-frame forecast and RoG's candidates), timed where the
-experts call it.
+``act`` spent in rollouts (PDM-Lite's per-frame forecast, ``ego_rollout``, and RoG's candidates,
+``rollout_to_collision``), timed where the experts call them.
 
     python benchmarks/expert_overhead.py
 """
@@ -28,25 +28,28 @@ ROUTES_PER_TYPE = 1
 
 @contextmanager
 def timed_rollouts():
-    """Yields a one-element list that sums the seconds of every ``ego_rollout`` the experts call."""
+    """Yields a one-element list that sums the seconds of every rollout the experts call: PDM-Lite's
+    ``ego_rollout`` and RoG's ``rollout_to_collision`` (its candidates, checked as they are rolled out)."""
     spent = [0.0]
-    original = rollout.ego_rollout
+    patched = [(pdm_lite_module, "ego_rollout"), (rog_module, "rollout_to_collision")]
 
-    def timed(*args, **kwargs):
-        t0 = time.perf_counter()
-        try:
-            return original(*args, **kwargs)
-        finally:
-            spent[0] += time.perf_counter() - t0
+    def timing(original):
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                spent[0] += time.perf_counter() - t0
 
-    modules = (pdm_lite_module, rog_module)
-    for module in modules:
-        module.ego_rollout = timed
+        return timed
+
+    for module, name in patched:
+        setattr(module, name, timing(getattr(rollout, name)))
     try:
         yield spent
     finally:
-        for module in modules:
-            module.ego_rollout = original
+        for module, name in patched:
+            setattr(module, name, getattr(rollout, name))
 
 
 def main() -> dict:
@@ -82,7 +85,7 @@ def main() -> dict:
         "frames": frames,
         "world_step_ms": round(1e3 * step_s / frames, 2),
         "rog_act_ms": round(1e3 * act_s / frames, 2),
-        "rog_act_rollout_ms": round(1e3 * rollout_s[0] / frames, 2),  # of which in ego_rollout
+        "rog_act_rollout_ms": round(1e3 * rollout_s[0] / frames, 2),  # of which in rollouts
         "rollout_share": round(rollout_s[0] / act_s, 3),
         "closed_loop_fps": round(frames / (act_s + step_s), 1),
         "bare_world_fps": round(frames / step_s, 1),

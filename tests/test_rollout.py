@@ -21,6 +21,7 @@ from rogctl.core.rollout import (
     ego_rollout,
     first_collision,
     forecast_actor_states,
+    rollout_to_collision,
 )
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 from rogctl.core.sim.scenarios import build_scenario
@@ -218,6 +219,49 @@ def test_candidates_that_share_a_path_equal_their_own_rollouts_to_the_bit(speed,
         one = ego_rollout(state, paths[index[b]][None], v_targets[b : b + 1], 50, cs, controller, allow_brake=allow[b])
         for name in ("poses", "speeds", "controls"):
             assert np.array_equal(getattr(batch, name)[b], getattr(one, name)[0]), (b, name)
+
+
+def _still_boxes(xs, ys, yaws, horizon):
+    """Static actors ``(N, H, 5)`` at (x, y, yaw), 4.6 m × 2 m."""
+    boxes = np.zeros((len(xs), horizon, 5))
+    boxes[:] = np.stack([xs, ys, np.full(len(xs), 4.6), np.full(len(xs), 2.0), yaws], -1)[:, None]
+    return ActorRollout(boxes, np.arange(100, 100 + len(xs)), np.zeros(len(xs), np.int8), np.zeros((len(xs), horizon)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    speed=st.floats(2.0, 20.0),
+    history=st.sampled_from([0, 4, 25]),
+    rows=st.lists(st.tuples(st.integers(0, 2), st.sampled_from([0.0, 0.25, 0.5, 1.0]), st.booleans(), st.booleans()), min_size=1, max_size=10),
+    actors=st.lists(st.tuples(st.floats(4.0, 60.0), st.floats(-3.0, 4.5), st.floats(-1.6, 1.6)), max_size=6),
+    inflate_ego=st.booleans(),
+)
+@example(speed=14.0, history=0, rows=[(0, 0.5, True, False), (0, 0.25, True, True), (0, 0.0, True, False), (0, 0.0, True, True), (1, 0.5, True, False)],
+         actors=[(18.0, 0.0, 0.0)], inflate_ego=False)  # fmt: skip
+def test_rollout_to_collision_equals_rollout_then_first_collision(speed, history, rows, actors, inflate_ego):
+    """The fused rollout-and-check (Alg. 2's candidate evaluation) gives what :func:`ego_rollout` followed
+    by :func:`first_collision` gives, to the bit: the same first collisions, the same frames up to them
+    — all frames of a ``keep`` row — and NaN after them in the others, whichever siblings share frames
+    (one that stops hands its collision on, one that keeps going continues past it)."""
+    controller = DrivingController()
+    paths = np.stack([p[:900] for p in (straight(), curved(), straight(y=1.5))])
+    index = np.array([r[0] for r in rows])
+    v_targets = np.array([f * speed for _, f, _, _ in rows])
+    allow, keep = np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
+    state = np.array([0.0, 0.2, 0.0, speed])
+    cs = warm_state(controller, state, paths[0], speed, frames=history)
+    forecast = _still_boxes(*(np.array([a[i] for a in actors]) for i in range(3)), 50)
+    full = ego_rollout(state, paths, v_targets, 50, cs, controller, allow_brake=allow, path_index=index)
+    expected = first_collision(full, forecast, L, W, inflate_ego)
+    fused, *got = rollout_to_collision(state, paths, v_targets, 50, forecast, L, W, inflate_ego, cs, controller,
+                                       keep=keep, allow_brake=allow, path_index=index)  # fmt: skip
+    for a, b in zip(got, expected):
+        assert np.array_equal(a, b)
+    for b in range(len(rows)):
+        n = 50 if keep[b] or not expected[0][b] else expected[1][b] + 1
+        for name in ("poses", "speeds", "controls"):
+            assert np.array_equal(getattr(fused, name)[b, :n], getattr(full, name)[b, :n]), (b, name)
+            assert np.isnan(getattr(fused, name)[b, n:]).all(), (b, name)
 
 
 def test_shared_paths_equal_repeated_paths():

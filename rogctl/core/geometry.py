@@ -356,8 +356,7 @@ class PathTable:
 
     def nearest_vertex_segment(self, z: complex) -> np.ndarray:
         """A search hint ``(B,)`` for one point ``z``: the segment starting at each path's nearest vertex."""
-        vertex = np.abs(self.points - z).argmin(1)
-        return np.minimum(vertex, self.n_points - 2)[self.rows]
+        return nearest_vertex_segments(self.paths, z.real, z.imag)[self.rows]
 
     def offset(self, z: np.ndarray, seg: np.ndarray) -> np.ndarray:
         """Signed lateral offset ``(B,)`` [m] of points ``z (B,)`` from segments ``seg (B,)`` (their closest).
@@ -386,6 +385,23 @@ class PathTable:
         """:meth:`points_along` as complex numbers x + iy ``(B, ...)``."""
         out = self.points_along(s)
         return out[..., 0] + 1j * out[..., 1]
+
+
+@njit(cache=True, error_model="numpy")
+def nearest_vertex_segments(paths, x, y):
+    """``(G,)`` per polyline of ``paths (G, P, 2)``, the segment that starts at its vertex nearest to the
+    point (x, y) (the last segment for the last vertex; ties: the first vertex)."""
+    G, P = paths.shape[0], paths.shape[1]
+    out = np.empty(G, dtype=np.int64)
+    for g in range(G):
+        best, arg = np.inf, 0
+        for k in range(P):
+            dx, dy = paths[g, k, 0] - x, paths[g, k, 1] - y
+            d2 = dx * dx + dy * dy
+            if d2 < best:
+                best, arg = d2, k
+        out[g] = min(arg, P - 2)
+    return out
 
 
 def project_on_path(path: np.ndarray, points: np.ndarray, cum: np.ndarray | None = None):

@@ -6,7 +6,9 @@ collision check (DESIGN §6).
 together in numpy; ``collision_table`` tests every (candidate, frame, actor)
 triple in one compiled pass — bounding-circle (radius) filters, then the exact separating-axis test
 (:func:`~rogctl.core.geometry.obb_apart`, the test behind
-:func:`~rogctl.core.geometry.boxes_overlap`) on the survivors.
+:func:`~rogctl.core.geometry.boxes_overlap`) on the survivors. ``rollout_to_collision`` is the first
+two in one pass for plans that are dropped at their first collision (Alg. 2's candidates): the frame
+loop checks each frame with the same pair test as it goes and stops a candidate where it collides.
 
 Frame convention: rollout frame ``k`` (0-based) is the state *after* ``k + 1`` steps, i.e. at time
 ``(k + 1) · dt``; a collision "at frame k" is an overlap of the boxes at that time.
@@ -28,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from rogctl.core.control import ControllerState, DrivingController, lateral_update, longitudinal_inputs, longitudinal_update
-from rogctl.core.geometry import PREFILTER_SLACK_M, Box, PathTable, make_boxes, obb_apart
+from rogctl.core.geometry import PREFILTER_SLACK_M, Box, PathTable, make_boxes, nearest_vertex_segments, obb_apart
 from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, actor_steps, pose_step, speed_step
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 
@@ -127,36 +129,46 @@ def _siblings(path_index, hint):
 
 
 @njit(cache=True, error_model="numpy")
-def _frames_alike(v0, speeds, s, b, v_targets, allow_brake, brake_below, lon_params):
-    """How many first frames candidate b drives exactly as candidate s, which starts like it
-    (:func:`_siblings`) and is rolled out (``speeds (B, H)``, ``v0`` the speed before frame 0): frame
-    after frame both are in the same state as long as :func:`longitudinal_inputs` of their target speeds
-    agree at s's speed — and the brake, where it fires, is allowed for both or for neither."""
-    H = speeds.shape[1]
-    for k in range(H):
+def _frames_alike(v0, speeds, s, b, v_targets, allow_brake, brake_below, lon_params, limit):
+    """How many first frames (at most ``limit``, the frames s has) candidate b drives exactly as
+    candidate s, which starts like it (:func:`_siblings`) and is rolled out (``speeds (B, H)``, ``v0``
+    the speed before frame 0): frame after frame both are in the same state as long as
+    :func:`longitudinal_inputs` of their target speeds agree at s's speed — and the brake, where it
+    fires, is allowed for both or for neither."""
+    for k in range(limit):
         v = v0 if k == 0 else speeds[s, k - 1]
         brake_b, error_b = longitudinal_inputs(v, v_targets[b], brake_below, lon_params)
         brake_s, error_s = longitudinal_inputs(v, v_targets[s], brake_below, lon_params)
         if brake_b != brake_s or brake_b * allow_brake[b] != brake_s * allow_brake[s] or error_b != error_s:
             return k
-    return H
+    return limit
 
 
 @njit(cache=True, error_model="numpy")
 def _rollout_rows(paths, cum, path_index, hint, state, v_targets, allow_brake, horizon, lat_window, lat_total, lat_count,
-                  lon_window, lon_total, lon_count, brake_below, dt, lat_params, lon_params, ego_params):  # fmt: skip
-    """The frame loop of :func:`ego_rollout`, compiled: candidate by candidate, frame by frame, the
-    deployed controllers (:func:`longitudinal_update`, :func:`lateral_update`) and the ego model
-    (:func:`speed_step`, :func:`pose_step`) — the functions the sim calls, on one vehicle at a time.
+                  lon_window, lon_total, lon_count, brake_below, dt, lat_params, lon_params, ego_params,
+                  boxes, reach, half_length, half_width, keep):  # fmt: skip
+    """The frame loop of :func:`ego_rollout` and :func:`rollout_to_collision`, compiled: candidate by
+    candidate, frame by frame, the deployed controllers (:func:`longitudinal_update`,
+    :func:`lateral_update`) and the ego model (:func:`speed_step`, :func:`pose_step`) — the functions
+    the sim calls, on one vehicle at a time.
+
+    With actor ``boxes (N, H, 5)`` (N may be 0: no check), each frame is also checked against them
+    (:func:`_first_overlap`, the collision check's own pair test) until the candidate's first collision,
+    where a candidate that is not ``keep`` stops: its later frames stay NaN.
 
     A candidate that starts like an earlier one (:func:`_siblings`: Alg. 2's target speeds along one
     path, PDM-Lite's forecast and plan rows) takes the frames it would drive exactly as that one
     (:func:`_frames_alike`; of several, the longest run) and goes on from that one's state: the same
-    numbers, computed once. So a candidate that may hand frames on records its controller state
-    before each frame (``snap``: the PID windows and totals, the path segment; the pose and speed are
-    the rollout's own)."""
-    B, H = len(path_index), horizon
+    numbers, computed once — and the same collision, when that one's first lies among them. So a
+    candidate that may hand frames on records its controller state before each frame it has (``snap``:
+    the PID windows and totals, the path segment; the pose and speed are the rollout's own).
+
+    Returns ``poses, speeds, controls`` and per candidate the first colliding frame and actor (−1)."""
+    B, H, N = len(path_index), horizon, boxes.shape[0]
     poses, speeds, controls = np.empty((B, H, 3)), np.empty((B, H)), np.empty((B, H, 3))
+    hit_frame, hit_actor = np.full(B, -1, dtype=np.int64), np.full(B, -1, dtype=np.int64)
+    frames = np.full(B, H, dtype=np.int64)  # frames rolled out (fewer where a candidate stopped)
     front_wb, rear_wb, steer_gain, brake_threshold, brake_accel, throttle_accel, drag = ego_params
     WL, WN = len(lat_window), len(lon_window)
     first, source = _siblings(path_index, hint)
@@ -168,13 +180,19 @@ def _rollout_rows(paths, cum, path_index, hint, state, v_targets, allow_brake, h
         start, src = 0, -1
         for s in range(first[b], b):
             if first[s] == first[b]:
-                alike = _frames_alike(state[3], speeds, s, b, v_targets, allow_brake, brake_below, lon_params)
+                alike = _frames_alike(state[3], speeds, s, b, v_targets, allow_brake, brake_below, lon_params, frames[s])
                 if alike > start:
                     start, src = alike, s
         if src >= 0:
             poses[b, :start], speeds[b, :start], controls[b, :start] = poses[src, :start], speeds[src, :start], controls[src, :start]
             if source[b]:
                 snap[row[b], :start] = snap[row[src], :start]
+            if 0 <= hit_frame[src] < start:  # b drives into s's first collision
+                hit_frame[b], hit_actor[b] = hit_frame[src], hit_actor[src]
+                if not keep[b]:
+                    frames[b] = hit_frame[b] + 1
+                    poses[b, frames[b] :], speeds[b, frames[b] :], controls[b, frames[b] :] = np.nan, np.nan, np.nan
+                    continue
             if start == H:
                 continue
             saved = snap[row[src], start]
@@ -186,6 +204,7 @@ def _rollout_rows(paths, cum, path_index, hint, state, v_targets, allow_brake, h
             lat_t, lon_t, seg = lat_total, lon_total, hint[b]
             xy, yaw, v = state[0] + 1j * state[1], state[2], state[3]
         lat_n, lon_n = min(lat_count + start, WL), min(lon_count + start, WN)  # the PIDs count one error a frame
+        checking = N > 0 and hit_frame[b] < 0
         for k in range(start, H):
             if source[b]:
                 saved = snap[row[b], k]
@@ -200,7 +219,19 @@ def _rollout_rows(paths, cum, path_index, hint, state, v_targets, allow_brake, h
             v = v_next
             poses[b, k, 0], poses[b, k, 1], poses[b, k, 2], speeds[b, k] = xy.real, xy.imag, yaw, v
             controls[b, k, 0], controls[b, k, 1], controls[b, k, 2] = throttle, brake, steer
-    return poses, speeds, controls
+            if checking:
+                n = _first_overlap(xy.real, xy.imag, np.cos(yaw), np.sin(yaw), boxes, reach, k, half_length, half_width)
+                if n >= 0:
+                    hit_frame[b], hit_actor[b], checking = k, n, False
+                    if not keep[b]:
+                        frames[b] = k + 1
+                        if source[b] and k + 1 < H:  # the state after frame k, for a sibling that keeps going
+                            saved = snap[row[b], k + 1]
+                            saved[:WL], saved[WL : WL + WN] = lat_w, lon_w
+                            saved[WL + WN], saved[WL + WN + 1], saved[WL + WN + 2] = lat_t, lon_t, seg
+                        poses[b, k + 1 :], speeds[b, k + 1 :], controls[b, k + 1 :] = np.nan, np.nan, np.nan
+                        break
+    return poses, speeds, controls, hit_frame, hit_actor
 
 
 def ego_rollout(
@@ -260,10 +291,30 @@ def ego_rollout(
     throttle-only forecast and its plan cruise alike until the brake rule fires —, and those frames
     are computed once (:func:`_rollout_rows`), to the same numbers: 46 % less time for the 46
     junction candidates of ``benchmarks/rollout.py``, none lost where no two candidates share a path.
+    Alg. 2 also checks its candidates as they go (:func:`rollout_to_collision`): the 46 stop at their
+    first collisions, 332 frames rolled out instead of 1220.
 
     ``tests/test_rollout.py`` pins this function to :meth:`DrivingController.controls` + :func:`ego_step`
     and to the simulated ego.
     """
+    return _run_rollout(state, paths, v_targets, horizon, controller_state, controller, allow_brake, path_index, dt, params)[0]
+
+
+def _per_row(values, B: int, dtype) -> np.ndarray:
+    """``(B,)`` contiguous ``dtype`` values from one value or B of them (``np.broadcast_to`` costs ~7 µs)."""
+    a = np.asarray(values, dtype=dtype)
+    if a.shape == (B,):
+        return np.ascontiguousarray(a)
+    return np.full(B, a.reshape(-1)[0] if a.size == 1 else a, dtype=dtype)
+
+
+_NO_BOXES, _NO_REACH = np.zeros((0, 0, 5)), np.zeros((0, 0))
+
+
+def _run_rollout(state, paths, v_targets, horizon, controller_state, controller, allow_brake, path_index, dt, params,
+                 boxes=_NO_BOXES, reach=_NO_REACH, half_extents=(0.0, 0.0), keep=None):  # fmt: skip
+    """:func:`ego_rollout`'s inputs to :func:`_rollout_rows`, with the collision check's when actor
+    ``boxes (N, H, 5)`` are given. Returns ``(EgoRollout, first frame (B,), first actor index (B,))``."""
     controller = controller or DrivingController()
     state = np.asarray(state, dtype=np.float64).reshape(4)
     table = paths if isinstance(paths, PathTable) else PathTable(paths)
@@ -271,22 +322,24 @@ def ego_rollout(
     path_index = np.arange(G) if path_index is None else np.asarray(path_index, dtype=np.int64)
     B = len(path_index)
     H = int(horizon)
-    v_t = np.ascontiguousarray(np.broadcast_to(np.asarray(v_targets, dtype=np.float64), (B,)))
-    allow = np.ascontiguousarray(np.broadcast_to(np.asarray(allow_brake, dtype=np.float64), (B,)))
+    v_t, allow = _per_row(v_targets, B, np.float64), _per_row(allow_brake, B, np.float64)
     if B == 0 or H == 0:
-        return EgoRollout(np.empty((B, H, 3)), np.empty((B, H)), np.empty((B, H, 3)), state)
+        none = np.full(B, -1, dtype=np.int64)
+        return EgoRollout(np.empty((B, H, 3)), np.empty((B, H)), np.empty((B, H, 3)), state), none, none.copy()
+    keep = _per_row(True if keep is None else keep, B, np.bool_)
     cs = controller_state if controller_state is not None else controller.initial_state(1)
     assert len(cs.lateral.total) == len(cs.longitudinal.total) == 1, "a rollout continues one controller: pass a batch-1 state"
-    hint = table.for_rows(path_index).nearest_vertex_segment(state[State.X] + 1j * state[State.Y])
+    hint = nearest_vertex_segments(table.paths, state[State.X], state[State.Y])[path_index]
     p = params
-    poses, speeds, controls = _rollout_rows(
+    poses, speeds, controls, hit_frame, hit_actor = _rollout_rows(
         table.paths, table.cum, path_index, hint, state, v_t, allow, H,
         cs.lateral.window[0], float(cs.lateral.total[0]), cs.lateral.count,
         cs.longitudinal.window[0], float(cs.longitudinal.total[0]), cs.longitudinal.count,
         controller.longitudinal.params.target_brake_speed, dt, controller.lateral.values, controller.longitudinal.values,
         (p.front_wb, p.rear_wb, p.steer_gain, p.brake_threshold, p.brake_accel, p.throttle_accel, p.drag),
+        boxes, reach, half_extents[0], half_extents[1], keep,
     )  # fmt: skip
-    return EgoRollout(poses, speeds, controls, state)
+    return EgoRollout(poses, speeds, controls, state), hit_frame, hit_actor
 
 
 # ------------------------------------------------------------------------------------- actor rollout
@@ -425,29 +478,59 @@ def rollout_from_states(
 
 
 @njit(cache=True, error_model="numpy")
+def _actor_reach(boxes, ego_radius):
+    """``(N, H)`` the radius pre-filter's distance: ego radius + each actor box's bounding-circle radius."""
+    return ego_radius + 0.5 * np.sqrt(boxes[:, :, 2] * boxes[:, :, 2] + boxes[:, :, 3] * boxes[:, :, 3])
+
+
+@njit(cache=True, error_model="numpy")
+def _pair_overlaps(dx, dy, reach, cos_e, sin_e, half_length, half_width, box):
+    """The collision check of one (ego, actor) pair: whether the ego box (heading cos/sin ``cos_e,
+    sin_e``) and the actor's ``box (5,)`` overlap, centre offset ``dx, dy`` (actor − ego) — their
+    bounding circles first (``reach``, :func:`_actor_reach`), then the exact separating-axis test."""
+    if dx * dx + dy * dy > reach * reach:
+        return False
+    return not obb_apart(dx, dy, cos_e, sin_e, half_length, half_width, np.cos(box[4]), np.sin(box[4]), 0.5 * box[2], 0.5 * box[3])
+
+
+@njit(cache=True, error_model="numpy")
+def _first_overlap(x, y, cos_e, sin_e, boxes, reach, t, half_length, half_width):
+    """The first actor of ``boxes (N, H, 5)`` whose box at frame t overlaps the ego box at (x, y) with
+    heading cos/sin ``cos_e, sin_e``; −1 if none (the rollout's per-frame check)."""
+    for n in range(boxes.shape[0]):
+        if _pair_overlaps(boxes[n, t, 0] - x, boxes[n, t, 1] - y, reach[n, t], cos_e, sin_e, half_length, half_width, boxes[n, t]):
+            return n
+    return -1
+
+
+@njit(cache=True, error_model="numpy")
 def _collision_rows(poses, boxes, half_length, half_width, ego_radius, first, last):
     """The loop of :func:`collision_table`, compiled: per frame, the bounding circle of all candidates
-    discards the actors no candidate can reach; per (candidate, actor) left, the two boxes' bounding
-    circles, then the exact separating-axis test (:func:`obb_apart`). Writes ``first``/``last`` (B, N)."""
+    discards the actors no candidate can reach; per (candidate, actor) left, :func:`_pair_overlaps`.
+    Writes ``first``/``last`` (B, N)."""
     B, H, N = poses.shape[0], poses.shape[1], boxes.shape[0]
     cos_e, sin_e = np.cos(poses[:, :, 2]), np.sin(poses[:, :, 2])
+    reach = _actor_reach(boxes, ego_radius)
     for t in range(H):
         cx, cy = poses[:, t, 0].mean(), poses[:, t, 1].mean()
         spread = np.sqrt(((poses[:, t, 0] - cx) ** 2 + (poses[:, t, 1] - cy) ** 2).max())
         for n in range(N):
-            x, y, length, width, yaw = boxes[n, t, 0], boxes[n, t, 1], boxes[n, t, 2], boxes[n, t, 3], boxes[n, t, 4]
-            reach = ego_radius + 0.5 * np.hypot(length, width)
-            if (x - cx) ** 2 + (y - cy) ** 2 > (spread + reach) ** 2:
+            box = boxes[n, t]
+            if (box[0] - cx) ** 2 + (box[1] - cy) ** 2 > (spread + reach[n, t]) ** 2:
                 continue
-            cb, sb = np.cos(yaw), np.sin(yaw)
             for b in range(B):
-                dx, dy = x - poses[b, t, 0], y - poses[b, t, 1]
-                if dx * dx + dy * dy > reach * reach:
-                    continue
-                if not obb_apart(dx, dy, cos_e[b, t], sin_e[b, t], half_length, half_width, cb, sb, 0.5 * length, 0.5 * width):
+                if _pair_overlaps(box[0] - poses[b, t, 0], box[1] - poses[b, t, 1], reach[n, t], cos_e[b, t], sin_e[b, t], half_length, half_width, box):
                     if first[b, n] < 0:
                         first[b, n] = t
                     last[b, n] = t
+
+
+def _ego_half_extents(initial_speed: float, ego_length: float, ego_width: float, inflate_ego: bool, config: InflationConfig):
+    """Half-length, half-width and pre-filter radius [m] of the ego box the collision check uses:
+    inflated by :func:`ego_inflation` at the rollout's initial speed when ``inflate_ego``."""
+    fl, fw = ego_inflation(initial_speed, config) if inflate_ego else (1.0, 1.0)
+    length, width = ego_length * fl, ego_width * fw
+    return 0.5 * length, 0.5 * width, 0.5 * float(np.hypot(length, width)) + PREFILTER_SLACK_M
 
 
 def collision_table(
@@ -474,10 +557,8 @@ def collision_table(
     if B == 0 or N == 0 or H == 0:
         return first, last
     assert actors.horizon >= H, (actors.horizon, H)
-    fl, fw = ego_inflation(float(ego.initial_state[State.SPEED]), config) if inflate_ego else (1.0, 1.0)
-    length, width = ego_length * fl, ego_width * fw
-    ego_r = 0.5 * np.hypot(length, width) + PREFILTER_SLACK_M
-    _collision_rows(ego.poses, np.ascontiguousarray(actors.boxes[:, :H]), 0.5 * length, 0.5 * width, ego_r, first, last)
+    half_length, half_width, ego_r = _ego_half_extents(float(ego.initial_state[State.SPEED]), ego_length, ego_width, inflate_ego, config)
+    _collision_rows(ego.poses, np.ascontiguousarray(actors.boxes[:, :H]), half_length, half_width, ego_r, first, last)
     return first, last
 
 
@@ -494,6 +575,47 @@ def first_collision(
     The actor is the one overlapping at the earliest frame (ties: the first in ``actors`` order)."""
     collides, f0, _, actor = collision_interval(ego, actors, ego_length, ego_width, inflate_ego, config)
     return collides, f0, actor
+
+
+def rollout_to_collision(
+    state: np.ndarray,
+    paths: np.ndarray,
+    v_targets: np.ndarray,
+    horizon: int,
+    actors: ActorRollout,
+    ego_length: float,
+    ego_width: float,
+    inflate_ego: bool,
+    controller_state: ControllerState | None = None,
+    controller: DrivingController | None = None,
+    *,
+    keep=True,
+    allow_brake=True,
+    path_index: np.ndarray | None = None,
+    dt: float = DT_S,
+    params: EgoParams = EGO_PARAMS,
+    config: InflationConfig = INFLATION,
+):
+    """:func:`ego_rollout` and :func:`first_collision` in one pass, for plans that are dropped at their
+    first collision (Alg. 2's candidates): each frame is checked as it is rolled out, and a candidate
+    that is not ``keep (B,)`` (or scalar) stops at its first collision — its later frames are NaN.
+
+    Same numbers as the two calls: poses, speeds and controls up to the first collision (all frames of a
+    ``keep`` row), and ``(collides, frame, actor id)``. Returns ``(rollout, collides (B,), frame (B,),
+    actor (B,))``; arguments as :func:`ego_rollout` and :func:`first_collision`."""
+    H = int(horizon)
+    if len(actors) == 0 or H == 0:
+        roll = ego_rollout(state, paths, v_targets, H, controller_state, controller, allow_brake=allow_brake, path_index=path_index, dt=dt, params=params)
+        none = np.full(roll.batch, -1, dtype=np.int64)
+        return roll, np.zeros(roll.batch, bool), none, none.copy()
+    assert actors.horizon >= H, (actors.horizon, H)
+    speed = float(np.asarray(state, dtype=np.float64).reshape(4)[State.SPEED])
+    half_length, half_width, ego_r = _ego_half_extents(speed, ego_length, ego_width, inflate_ego, config)
+    boxes = np.ascontiguousarray(actors.boxes[:, :H])
+    roll, frame, index = _run_rollout(state, paths, v_targets, H, controller_state, controller, allow_brake, path_index, dt, params,
+                                      boxes, _actor_reach(boxes, ego_r), (half_length, half_width), keep)  # fmt: skip
+    collides = frame >= 0
+    return roll, collides, frame, np.where(collides, actors.ids[np.maximum(index, 0)], -1)
 
 
 def collision_interval(

@@ -44,7 +44,7 @@ from rogctl.core.expert.config import PDMLiteConfig, RogConfig
 from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, path_frame, plan_points, temporal_points
 from rogctl.core.geometry import Box, arc_length, as_complex, path_headings, point_along, segment_at
 from rogctl.core.kinematics import State
-from rogctl.core.rollout import ActorRollout, EgoRollout, collision_table, ego_rollout, first_collision, rollout_from_states
+from rogctl.core.rollout import ActorRollout, EgoRollout, collision_table, rollout_from_states, rollout_to_collision
 from rogctl.core.sim.fov import in_fov
 from rogctl.core.sim.lanes import lane_coordinates
 from rogctl.core.sim.route import ROUTE_SPACING_M, cosine_ease
@@ -139,11 +139,13 @@ def evaluate_candidates(
     ego_size: tuple[float, float],
     inflate_ego: bool = False,
 ):
-    """One batched Alg. 1 rollout of all candidates and one collision check against all predicted actors.
-    Returns ``(rollout, collides (B,), frame (B,), actor (B,))``."""
-    roll = ego_rollout(ego, candidates.paths, candidates.v_targets, horizon, controller_state, controller, path_index=candidates.path_index)
-    collides, frame, actor = first_collision(roll, actors, ego_size[0], ego_size[1], inflate_ego)
-    return roll, collides, frame, actor
+    """One batched Alg. 1 rollout of all candidates, checked against all predicted actors as it goes
+    (:func:`~rogctl.core.rollout.rollout_to_collision`): a candidate stops at its first collision — it
+    is dropped there, its later frames are NaN —, nominal braking (row 0) is rolled out in full (its
+    rollout is reported). Returns ``(rollout, collides (B,), frame (B,), actor (B,))``."""
+    keep = np.arange(len(candidates)) == 0
+    return rollout_to_collision(ego, candidates.paths, candidates.v_targets, horizon, actors, ego_size[0], ego_size[1], inflate_ego,
+                                controller_state, controller, keep=keep, path_index=candidates.path_index)  # fmt: skip
 
 
 def evaluate_candidates_loop(ego, candidates: Candidates, horizon, controller_state, controller, actors, ego_size, inflate_ego=False):
@@ -151,9 +153,10 @@ def evaluate_candidates_loop(ego, candidates: Candidates, horizon, controller_st
     rolls, out = [], []
     for b in range(len(candidates)):
         path = candidates.paths[candidates.path_index[b]][None]
-        roll = ego_rollout(ego, path, candidates.v_targets[b : b + 1], horizon, controller_state, controller)
-        out.append(first_collision(roll, actors, ego_size[0], ego_size[1], inflate_ego))
+        roll, *check = rollout_to_collision(ego, path, candidates.v_targets[b : b + 1], horizon, actors, ego_size[0], ego_size[1],
+                                            inflate_ego, controller_state, controller, keep=b == 0)  # fmt: skip
         rolls.append(roll)
+        out.append(check)
     roll = EgoRollout(
         np.concatenate([r.poses for r in rolls]), np.concatenate([r.speeds for r in rolls]),
         np.concatenate([r.controls for r in rolls]), np.asarray(ego, dtype=np.float64),
