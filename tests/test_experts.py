@@ -261,10 +261,16 @@ def test_batched_candidate_evaluation_equals_a_per_candidate_loop():
     args = (plan.ego, cands, 50, expert.state, expert.controller, actors, (world.ego.LENGTH, world.ego.WIDTH))
     batch = evaluate_candidates(*args)
     loop = evaluate_candidates_loop(*args)
-    np.testing.assert_allclose(batch[0].poses, loop[0].poses, atol=1e-9)
+    for name in ("poses", "speeds", "controls"):  # to the bit, NaN where a candidate stopped
+        np.testing.assert_array_equal(getattr(batch[0], name), getattr(loop[0], name))
     for a, b in zip(batch[1:], loop[1:]):
         np.testing.assert_array_equal(a, b)
-    assert batch[1][0] and not batch[1].all()  # braking collides, some shift does not
+    collides, frame = batch[1], batch[2]
+    assert collides[0] and not collides.all()  # braking collides, some shift does not
+    # a colliding candidate is dropped at its first collision; nominal braking and the free ones go on
+    rolled = ~np.isnan(batch[0].speeds)
+    expected = np.where(collides & (np.arange(len(collides)) > 0), frame + 1, 50)
+    assert (rolled.sum(1) == expected).all()
 
 
 def test_lane_validity_rejects_shifts_off_the_road():

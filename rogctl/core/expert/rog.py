@@ -8,8 +8,9 @@ When PDM-Collision requests an emergency stop (ego faster than 0.4 m/s, target s
    d = 0.2 … 3.0 m of ``Local-Shift`` (the nominal path moved sideways around the predicted overlap,
    away from the responsible actor's direction of motion, with cosine ease-in/out);
 3. lane validity — a shifted path must stay within w_lane/2 + 0.2 m of a lane of the route's road;
-4. one batched rollout of nominal braking and every lane-valid candidate, one collision check
-   against every predicted actor;
+4. one batched rollout of nominal braking and every lane-valid candidate, checked against every
+   predicted actor as it goes (a candidate is dropped at its first collision, so its rollout stops
+   there; nominal braking, which is reported, is rolled out in full);
 5. the first collision-free candidate in the order (higher target speed, then smaller offset) is the
    plan; none → nominal braking (replan failure).
 
@@ -311,7 +312,7 @@ class RogExpert(PDMLiteExpert):
         """Alg. 2 for this frame's nominal plan (called when PDM-Collision requests an emergency stop)."""
         actors = self.predicted_actors(plan)
         cands, side, shift = self.candidates(world, plan, actors)
-        # One batched rollout, one collision check against every predicted actor.
+        # One batched rollout, checked against every predicted actor as it goes.
         roll, collides, frame, _ = evaluate_candidates(
             plan.ego, cands, self.config.plan_horizon, self.state, self.controller, actors,
             (world.ego.LENGTH, world.ego.WIDTH), self.rog_config.validate_inflated_ego,
