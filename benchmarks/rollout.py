@@ -6,7 +6,9 @@ so that Alg. 2 has its full 3 × 15 candidates + nominal braking = 46 plans × 5
 
 Reports the batched and looped evaluation times (same inputs, the same results to the bit asserted), their ratio
 (target ≥ 20×) and the median time of one full RoG replanning step — ``RogExpert.expand``: Local-Shift,
-lane validity, the batched rollout, the collision check and the choice (target ≤ 5 ms).
+lane validity, the batched rollout checked against the actors as it goes, and the choice (target ≤ 5 ms).
+The loop makes the same call (``rollout_to_collision``) once per candidate: each candidate stops at its
+first collision either way, so the ratio is what batching alone buys.
 
     python benchmarks/rollout.py
 """
