@@ -189,48 +189,42 @@ def _rollout_rows(paths, cum, path_index, hint, state, v_targets, allow_brake, h
                 snap[row[b], :start] = snap[row[src], :start]
             if 0 <= hit_frame[src] < start:  # b drives into s's first collision
                 hit_frame[b], hit_actor[b] = hit_frame[src], hit_actor[src]
-                if not keep[b]:
-                    frames[b] = hit_frame[b] + 1
-                    poses[b, frames[b] :], speeds[b, frames[b] :], controls[b, frames[b] :] = np.nan, np.nan, np.nan
-                    continue
-            if start == H:
-                continue
-            saved = snap[row[src], start]
-            lat_w, lon_w = saved[:WL].copy(), saved[WL : WL + WN].copy()
-            lat_t, lon_t, seg = saved[WL + WN], saved[WL + WN + 1], np.int64(saved[WL + WN + 2])
-            xy, yaw, v = complex(poses[src, start - 1, 0], poses[src, start - 1, 1]), poses[src, start - 1, 2], speeds[src, start - 1]
-        else:
-            lat_w, lon_w = lat_window.copy(), lon_window.copy()
-            lat_t, lon_t, seg = lat_total, lon_total, hint[b]
-            xy, yaw, v = state[0] + 1j * state[1], state[2], state[3]
-        lat_n, lon_n = min(lat_count + start, WL), min(lon_count + start, WN)  # the PIDs count one error a frame
-        checking = N > 0 and hit_frame[b] < 0
-        for k in range(start, H):
-            if source[b]:
-                saved = snap[row[b], k]
-                saved[:WL], saved[WL : WL + WN] = lat_w, lon_w
-                saved[WL + WN], saved[WL + WN + 1], saved[WL + WN + 2] = lat_t, lon_t, seg
-            throttle, brake, lon_t, lon_n = longitudinal_update(v, v_targets[b], brake_below, lon_w, lon_t, lon_n, lon_params)
-            brake = brake * allow_brake[b]
-            v_next, distance = speed_step(v, throttle, brake, dt, brake_threshold, brake_accel, throttle_accel, drag)
-            # the hint: where the ego will be on the path next frame (it moves ``distance`` in this one)
-            steer, lat_t, lat_n, seg = lateral_update(path, c, xy.real, xy.imag, yaw, v, distance, seg, lat_w, lat_t, lat_n, lat_params)
-            xy, yaw = pose_step(xy, yaw, distance, steer, front_wb, rear_wb, steer_gain)
-            v = v_next
-            poses[b, k, 0], poses[b, k, 1], poses[b, k, 2], speeds[b, k] = xy.real, xy.imag, yaw, v
-            controls[b, k, 0], controls[b, k, 1], controls[b, k, 2] = throttle, brake, steer
-            if checking:
-                n = _first_overlap(xy.real, xy.imag, np.cos(yaw), np.sin(yaw), boxes, reach, k, half_length, half_width)
-                if n >= 0:
-                    hit_frame[b], hit_actor[b], checking = k, n, False
-                    if not keep[b]:
-                        frames[b] = k + 1
-                        if source[b] and k + 1 < H:  # the state after frame k, for a sibling that keeps going
-                            saved = snap[row[b], k + 1]
-                            saved[:WL], saved[WL : WL + WN] = lat_w, lon_w
-                            saved[WL + WN], saved[WL + WN + 1], saved[WL + WN + 2] = lat_t, lon_t, seg
-                        poses[b, k + 1 :], speeds[b, k + 1 :], controls[b, k + 1 :] = np.nan, np.nan, np.nan
-                        break
+        stopped = hit_frame[b] >= 0 and not keep[b]
+        if start < H and not stopped:
+            if src >= 0:
+                saved = snap[row[src], start]
+                lat_w, lon_w = saved[:WL].copy(), saved[WL : WL + WN].copy()
+                lat_t, lon_t, seg = saved[WL + WN], saved[WL + WN + 1], np.int64(saved[WL + WN + 2])
+                xy, yaw, v = complex(poses[src, start - 1, 0], poses[src, start - 1, 1]), poses[src, start - 1, 2], speeds[src, start - 1]
+            else:
+                lat_w, lon_w = lat_window.copy(), lon_window.copy()
+                lat_t, lon_t, seg = lat_total, lon_total, hint[b]
+                xy, yaw, v = state[0] + 1j * state[1], state[2], state[3]
+            lat_n, lon_n = min(lat_count + start, WL), min(lon_count + start, WN)  # the PIDs count one error a frame
+            checking = N > 0 and hit_frame[b] < 0
+            for k in range(start, H):
+                if source[b]:  # also the state after a stop, for a sibling that keeps going
+                    saved = snap[row[b], k]
+                    saved[:WL], saved[WL : WL + WN] = lat_w, lon_w
+                    saved[WL + WN], saved[WL + WN + 1], saved[WL + WN + 2] = lat_t, lon_t, seg
+                if stopped:
+                    break
+                throttle, brake, lon_t, lon_n = longitudinal_update(v, v_targets[b], brake_below, lon_w, lon_t, lon_n, lon_params)
+                brake = brake * allow_brake[b]
+                v_next, distance = speed_step(v, throttle, brake, dt, brake_threshold, brake_accel, throttle_accel, drag)
+                # the hint: where the ego will be on the path next frame (it moves ``distance`` in this one)
+                steer, lat_t, lat_n, seg = lateral_update(path, c, xy.real, xy.imag, yaw, v, distance, seg, lat_w, lat_t, lat_n, lat_params)
+                xy, yaw = pose_step(xy, yaw, distance, steer, front_wb, rear_wb, steer_gain)
+                v = v_next
+                poses[b, k, 0], poses[b, k, 1], poses[b, k, 2], speeds[b, k] = xy.real, xy.imag, yaw, v
+                controls[b, k, 0], controls[b, k, 1], controls[b, k, 2] = throttle, brake, steer
+                if checking:
+                    n = _first_overlap(xy.real, xy.imag, np.cos(yaw), np.sin(yaw), boxes, reach, k, half_length, half_width)
+                    if n >= 0:
+                        hit_frame[b], hit_actor[b], checking, stopped = k, n, False, not keep[b]
+        if stopped:
+            frames[b] = hit_frame[b] + 1
+            poses[b, frames[b] :], speeds[b, frames[b] :], controls[b, frames[b] :] = np.nan, np.nan, np.nan
     return poses, speeds, controls, hit_frame, hit_actor
 
 
