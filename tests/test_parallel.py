@@ -382,21 +382,25 @@ def test_collect_writes_the_same_data_on_every_backend(run, in_process, tmp_path
 
 @dataclass(frozen=True)
 class WorkerState:
-    """A picklable task: (allocator tuned before the route, niceness) of the process running it."""
+    """A picklable task: (allocator tuned before the route, niceness, route stages warmed up before the
+    route) of the process running it."""
 
-    def __call__(self, x: int) -> tuple[bool, int]:
+    def __call__(self, x: int) -> tuple[bool, int, bool]:
         from rogctl.core import allocator
 
-        return allocator._tuned is True, os.nice(0)
+        return allocator._tuned is True, os.nice(0), "rogctl.core.warmup" in sys.modules
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
 @pytest.mark.parametrize("backend,workers", BACKENDS)
-def test_every_route_runs_tuned_and_at_the_parents_priority(backend, workers, ray_sees_tests):
-    """Routes run with the tuned allocator wherever they run, and a Ray instance rogctl starts runs its
-    workers at this process's priority (Ray's own default is niceness 15)."""
+def test_every_route_runs_tuned_warm_and_at_the_parents_priority(backend, workers, ray_sees_tests):
+    """Routes run with the tuned allocator wherever they run; in a worker process — forked from the warm
+    forkserver, or a Ray worker warmed up before the routes are handed out — with the route stages
+    already warmed up; and a Ray instance rogctl starts runs its workers at this process's priority
+    (Ray's own default is niceness 15)."""
     from rogctl.core.allocator import tune_malloc
 
     assert tune_malloc() and tune_malloc()  # glibc takes the thresholds; a second call changes nothing
     results, failures = fan_out(WorkerState(), range(3), workers, backend)
-    assert failures == [] and results == {str(x): (True, os.nice(0)) for x in range(3)}
+    warm = "rogctl.core.warmup" in sys.modules if workers == 1 else True  # in this process: as it is
+    assert failures == [] and results == {str(x): (True, os.nice(0), warm) for x in range(3)}

@@ -8,7 +8,8 @@ shards and the assembled artifact are the same whatever runs the tasks:
 - ``backend="local"``, ``workers=N``: a pool of N worker processes, forked from a forkserver that
   imports and warms up the route stages once for all of them (:func:`start_worker_server`);
 - ``backend="ray"``: Ray tasks of one CPU each, on a local Ray instance of ``workers`` CPUs started
-  for the run, or on the cluster at ``address`` (optional extra ``rogctl[ray]``).
+  for the run, or on the cluster at ``address`` (optional extra ``rogctl[ray]``); each Ray worker
+  warms up the route stages itself, while the parent estimates the routes' costs.
 
 A task that raises is recorded as a :class:`TaskFailure` for its item while the others go on; so is
 a worker process that dies mid-route. The caller decides what a failure means. An interrupt stops the
@@ -125,19 +126,25 @@ def run_tasks(
     items = list(items)
     if not items:
         return []
+    if backend == "ray":
+        return _run_ray(task, items, key, on_result, workers, address, cost)
     pooled = uses_pool(backend, workers, len(items))
     if pooled:
         # The forkserver warms up while the costs are estimated here. The pool itself comes after:
         # starting a worker waits until the server has forked it, i.e. until its warm-up is done.
         start_worker_server()
-    if cost is not None:
-        costs = [float(cost(item)) for item in items]
-        items = [items[i] for i in sorted(range(len(items)), key=lambda i: -costs[i])]
-    if backend == "ray":
-        return _run_ray(task, items, key, on_result, workers, address)
+    items = _costliest_first(items, cost)
     if not pooled:
         return _run_inline(task, items, key, on_result)
     return _run_pool(task, items, key, on_result, min(workers, len(items)))
+
+
+def _costliest_first(items: list, cost: Callable[[Any], float] | None) -> list:
+    """``items`` in decreasing ``cost`` (ties in the given order); as given without a cost."""
+    if cost is None:
+        return items
+    costs = [float(cost(item)) for item in items]
+    return [items[i] for i in sorted(range(len(items)), key=lambda i: -costs[i])]
 
 
 def _settle(failures: list[TaskFailure], key: str, outcome: tuple[bool, Any], on_result: Callable[[str, Any], None]) -> None:
@@ -334,17 +341,31 @@ def _ray_connect(ray, workers: int, address: str | None) -> bool:
     return True
 
 
-def _run_ray(task, items, key, on_result, workers: int, address: str | None) -> list[TaskFailure]:
+def _warm_up_ray_worker() -> bool:
+    """Import and warm up the route stages in a Ray worker (:mod:`rogctl.core.warmup`). True if it ran."""
+    from rogctl.core.warmup import WARMED
+
+    return WARMED
+
+
+def _run_ray(task, items, key, on_result, workers: int, address: str | None, cost: Callable[[Any], float] | None = None) -> list[TaskFailure]:
     ray = _import_ray()
     started = _ray_connect(ray, workers, address)
     failures: list[TaskFailure] = []
     running: dict = {}
+    warming: list = []
     try:
-        remote = ray.remote(num_cpus=1)(_call)
-        task_ref = ray.put(task)  # shipped once, not once per route
         limit = workers
         if address:  # a cluster: keep all of its CPUs busy
             limit = max(workers, int(ray.cluster_resources().get("CPU", workers)))
+        # A Ray worker is a fresh process, not a fork of a warm server as in the pool: it imports and
+        # warms up the route stages itself, ~1.5 s here. One warm-up task per CPU starts that now, so
+        # that it runs while this process estimates the routes' costs; the routes then go to the
+        # warm workers (Ray reuses a job's workers). Best effort: a failed warm-up is never read.
+        warming = [ray.remote(num_cpus=1)(_warm_up_ray_worker).remote() for _ in range(min(limit, len(items)))]
+        items = _costliest_first(items, cost)
+        remote = ray.remote(num_cpus=1)(_call)
+        task_ref = ray.put(task)  # shipped once, not once per route
         queue = deque(items)
 
         def hand_out() -> None:
@@ -367,7 +388,7 @@ def _run_ray(task, items, key, on_result, workers: int, address: str | None) -> 
             for item, outcome in finished:
                 _settle(failures, key(item), outcome, on_result)
     except BaseException:
-        for ref in running:
+        for ref in [*warming, *running]:
             ray.cancel(ref, force=True)
         raise
     finally:

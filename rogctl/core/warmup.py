@@ -15,6 +15,9 @@ in a fresh process: 4.5–5.1 s), against a quick ``id`` benchmark's ~23 s of ro
 The route stages' commands start the forkserver first thing (``start_route_workers``), so that in a
 ``rogctl`` run this overlaps the parent's own start-up (imports, input checks, route cost estimates);
 in a process that runs several stages (tests, notebooks) every later pool forks from the warm server.
+On Ray nothing forks: each worker imports this module in a warm-up task that the run hands out
+before it estimates the routes' costs (``parallel._run_ray``), so that there too the warm-up overlaps
+the estimates and no route pays it.
 
 Importing the module does the warm-up: both experts drive :data:`WARMUP_FRAMES` frames of one quick
 ``id`` route and are scored. It is best effort: an error here is the worker's to report on the route
