@@ -79,7 +79,7 @@ def test_pid_update_of_one_window_equals_its_batch_row():
 
 def test_hinted_lateral_step_equals_the_whole_path_search():
     """The rollout's search (around the last projection) steers exactly like the sim's whole-path one."""
-    from rogctl.core.geometry import PathTable
+    from rogctl.core.geometry import PathTable, nearest_vertex_segments
     from rogctl.core.kinematics import ego_step
 
     th = np.linspace(0, 1.5, 2000)
@@ -88,7 +88,7 @@ def test_hinted_lateral_step_equals_the_whole_path_search():
     ego = np.array([[0.0, 0.8, 0.1, 12.0]])
     s_sim, s_roll = lat.initial_state(1), lat.initial_state(1)
     table = PathTable(path[None])
-    hint = table.nearest_vertex_segment(ego[0, 0] + 1j * ego[0, 1])
+    hint = nearest_vertex_segments(table.paths, ego[0, 0], ego[0, 1])[table.rows]
     for _ in range(60):
         steer, s_sim = lat(ego, path[None], s_sim)
         u = np.array([[0.3, 0.0, steer[0]]])

@@ -354,10 +354,6 @@ class PathTable:
         hints = np.full(len(xy), -1, dtype=np.int64) if hint is None else np.asarray(hint, dtype=np.int64)
         return _project_rows(self.paths, self.cum, self.rows, xy, hints)
 
-    def nearest_vertex_segment(self, z: complex) -> np.ndarray:
-        """A search hint ``(B,)`` for one point ``z``: the segment starting at each path's nearest vertex."""
-        return nearest_vertex_segments(self.paths, z.real, z.imag)[self.rows]
-
     def offset(self, z: np.ndarray, seg: np.ndarray) -> np.ndarray:
         """Signed lateral offset ``(B,)`` [m] of points ``z (B,)`` from segments ``seg (B,)`` (their closest).
 

@@ -362,7 +362,8 @@ def _run_ray(task, items, key, on_result, workers: int, address: str | None, cos
         # warms up the route stages itself, ~1.5 s here. One warm-up task per CPU starts that now, so
         # that it runs while this process estimates the routes' costs; the routes then go to the
         # warm workers (Ray reuses a job's workers). Best effort: a failed warm-up is never read.
-        warming = [ray.remote(num_cpus=1)(_warm_up_ray_worker).remote() for _ in range(min(limit, len(items)))]
+        warm_up = ray.remote(num_cpus=1)(_warm_up_ray_worker)
+        warming = [warm_up.remote() for _ in range(min(limit, len(items)))]
         items = _costliest_first(items, cost)
         remote = ray.remote(num_cpus=1)(_call)
         task_ref = ray.put(task)  # shipped once, not once per route
