@@ -21,9 +21,9 @@ from rogctl.core.driver import make_driver
 from rogctl.core.geometry import to_local
 from rogctl.core.metrics import INFRACTION_TYPES
 from rogctl.core.policy.featurizer import FeaturizerConfig, featurizer_metadata, obs_dim
-from rogctl.core.report.artifacts import DRIVERS, Artifacts, make_target
+from rogctl.core.report.artifacts import DRIVERS, Artifacts, MissingArtifact, make_target
 from rogctl.core.report.claims import HOLDS, MISSING, NOT_SIGNIFICANT, REVERSED, UNDEFINED, measure_claims, verdict
-from rogctl.core.report.figures import replay_ego_path
+from rogctl.core.report.figures import UnknownEvent, replay_ego_path, representative_event
 from rogctl.core.report.render import latex_escape
 from rogctl.core.report.tables import MAIN_DRIVERS
 from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
@@ -376,6 +376,43 @@ def test_unknown_event_exits_2_listing_valid_ones(study, tmp_path, capsys):
     code, _, err = rogctl(["report", "--data", study, "--out", tmp_path, "--event", "7"], capsys)
     assert code == 2 and "0 … 1" in err
     assert not list(tmp_path.iterdir())  # refused before anything was written
+
+
+def _takeover(event_id: int, outcome: str) -> dict:
+    return {"run_id": "run", "route_id": "train/cut_in/1", "event_id": event_id, "trigger": "solvability", "outcome": outcome,
+            "frame": 100, "actor_id": 1, "actor_visible": True, "pre_frames": 0, "post_frames": 40}
+
+
+def test_figures_draw_the_first_successful_replanning_event(tmp_path):
+    table = tmp_path / "collect_solvability.takeovers.parquet"
+    with pytest.raises(MissingArtifact):
+        representative_event(Artifacts(tmp_path))
+    for outcomes, expected in ((["replan_failure", "restart", "replan_success", "replan_success"], "2"),
+                               (["replan_failure", "repeated_replan_success"], "0"), (["replan_success"], "0")):
+        write_table(table, [_takeover(e, o) for e, o in enumerate(outcomes)], "takeovers", PROV)
+        assert representative_event(Artifacts(tmp_path)) == expected, outcomes
+    write_table(table, [], "takeovers", PROV)
+    with pytest.raises(UnknownEvent, match="has no takeovers"):
+        representative_event(Artifacts(tmp_path))
+
+
+@pytest.mark.e2e
+def test_report_figures_include_a_replanning_event_or_say_why_not(study, tmp_path, capsys):
+    code, _, err = rogctl(["report", "--data", study, "--out", tmp_path / "out", "--figures"], capsys)
+    assert code == 0, err
+    assert (tmp_path / "out" / "figures" / "replan_0.png").is_file()  # the study's takeover 0 replanned with success
+    assert "replan_0.png" in (tmp_path / "out" / "README.md").read_text()
+    partial = tmp_path / "data"
+    partial.mkdir()
+    for path in study.rglob("*.parquet"):
+        if "takeovers" not in path.name:
+            (partial / path.relative_to(study)).parent.mkdir(parents=True, exist_ok=True)
+            (partial / path.relative_to(study)).write_bytes(path.read_bytes())
+    code, _, err = rogctl(["report", "--data", partial, "--out", tmp_path / "partial", "--figures"], capsys)
+    assert code == 0, err
+    assert (tmp_path / "partial" / "figures" / "scores.png").is_file()
+    assert not list((tmp_path / "partial" / "figures").glob("replan_*"))
+    assert "figure replan skipped" in err and "collect_solvability.takeovers.parquet" in err
 
 
 def test_unknown_table_name_exits_2(study, tmp_path, capsys):

@@ -126,14 +126,17 @@ def run_report(cfg: ReportConfig) -> ReportResult:
                 ("scores", lambda: figures.draw_scores(art, fig_dir / "scores.png", cfg.seed)),
                 ("training", lambda: figures.draw_training(art, fig_dir / "training.png")),
             ]
+            # Fig. 4: one replanning event; a run without takeovers (or their samples) skips it, as a
+            # missing input skips any figure (--event asks for one and makes its absence an error)
+            jobs.append(("replan", lambda: figures.draw_event(art, figures.representative_event(art), fig_dir)))
         for name, draw in jobs:
             try:
                 with art.track() as used:
                     path = draw()
-            except MissingArtifact as exc:
+            except (MissingArtifact, figures.UnknownEvent) as exc:
                 result.notes.append(f"figure {name} skipped: {exc}")
                 continue
-            record(f"figures/{name}", [path], used)
+            record(f"figures/{path.stem}", [path], used)
         if cfg.event is not None:  # asked for explicitly: a missing input or unknown event is an error
             with art.track() as used:
                 path = figures.draw_event(art, cfg.event, fig_dir)

@@ -5,7 +5,8 @@
 - ``scores.png``: DS and SR per driver on id (and DS on long) with 95 % bootstrap CIs;
 - ``training.png``: train and validation loss of every ``models/*.log.parquet``;
 - ``replan_<ID>.png`` (paper Fig. 4/6/7/8): one takeover event of a DAgger collection run — the expert's
-  geometric plans of the event's frames in the ego frame of the takeover frame, and R-TTC per frame.
+  geometric plans of the event's frames in the ego frame of the takeover frame, and R-TTC per frame;
+  ``--event ID`` draws any, the figures draw one (:func:`representative_event`).
 
 Each ``draw_*`` function takes the artifacts and an output path and returns the path written.
 """
@@ -226,6 +227,20 @@ def resolve_event(art: Artifacts, ident: str) -> TakeoverRef:
         if table is not None:
             examples += [f"{r}:{e}" for r, e in table.select("route_id", "event_id").head(3).iter_rows()]
     raise UnknownEvent(f"unknown event '{ident}'; valid: {', '.join(examples) or 'none (no takeovers were collected)'}")
+
+
+def representative_event(art: Artifacts) -> str:
+    """The event the study's figures draw, as an ``--event`` index: the solvability run's first takeover
+    whose replanning succeeded (what the paper's Fig. 4 shows), else its first takeover. Raises
+    :class:`MissingArtifact` without that run's takeovers, :class:`UnknownEvent` when it has none."""
+    rel = collect_path("solvability", "takeovers")
+    table = art.takeovers("solvability")
+    if table is None:
+        raise MissingArtifact(art.path(rel), make_target(rel))
+    if table.height == 0:
+        raise UnknownEvent(f"{art.path(rel)} has no takeovers")
+    succeeded = (table["outcome"] == "replan_success").arg_true()
+    return str(int(succeeded[0]) if len(succeeded) else 0)
 
 
 def event_samples(art: Artifacts, ref: TakeoverRef) -> pl.DataFrame:
