@@ -234,9 +234,8 @@ def representative_event(art: Artifacts) -> str:
     whose replanning succeeded (what the paper's Fig. 4 shows), else its first takeover. Raises
     :class:`MissingArtifact` without that run's takeovers, :class:`UnknownEvent` when it has none."""
     rel = collect_path("solvability", "takeovers")
+    art.require(rel)
     table = art.takeovers("solvability")
-    if table is None:
-        raise MissingArtifact(art.path(rel), make_target(rel))
     if table.height == 0:
         raise UnknownEvent(f"{art.path(rel)} has no takeovers")
     succeeded = (table["outcome"] == "replan_success").arg_true()
