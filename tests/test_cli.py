@@ -29,6 +29,8 @@ def test_scenarios_lists_types_and_benchmarks(capsys):
     assert code == 0
     for name in ("highway_dense", "roundabout", "signalized_junction", "train", "ood"):
         assert name in out
+    lines = [line.strip() for line in out.splitlines()]
+    assert "Benchmarks (profile quick)" in lines  # its title on one line (titled_table), over a 4-column table
 
 
 def test_scenarios_benchmark_lists_routes(capsys):
@@ -186,3 +188,22 @@ def test_pretraining_collection_drives_the_ablated_expert_it_is_asked_for(tmp_pa
     assert built and set(built) == {("rog", False, True)}
     provenance = json.loads(pq.read_schema(out).metadata[b"rogctl.provenance"])
     assert provenance["expert_options"] == {"expansion": False, "fov_alignment": True}
+
+
+def test_evaluate_summary_fits_an_80_column_terminal(monkeypatch, tmp_path):
+    from pathlib import Path
+
+    from rich.console import Console
+
+    from rogctl.commands import evaluate as evaluate_command
+
+    screen = Console(width=80, record=True, color_system=None)
+    monkeypatch.setattr(evaluate_command, "console", screen)
+    summary = {"n_routes": 18, "ds_mean": 92.4, "ds_lo": 85.1, "ds_hi": 98.5, "sr_mean": 77.8, "sr_lo": 55.6, "sr_hi": 94.4,
+               "rc_mean": 96.9, "rc_lo": 91.4, "rc_hi": 100.0}
+    evaluate_command._print_summary("abl_no_solvability", "ood", summary, Path("data/eval/abl_no_solvability_ood.parquet"))
+    lines = [line.strip() for line in screen.export_text().splitlines()]
+    assert "abl_no_solvability on ood: 18 routes" in lines  # the title on one line, not wrapped
+    assert any("95 % bootstrap CI" in line for line in lines)
+    assert any(line.startswith("│    Driving score │ 92.4 │") and "[85.1, 98.5]" in line for line in lines)
+    assert any("[55.6, 94.4]" in line for line in lines) and any("[91.4, 100.0]" in line for line in lines)

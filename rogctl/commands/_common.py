@@ -92,12 +92,19 @@ def refuse_overwrite(path: Path, force: bool, option: str = "--out") -> None:
         raise UserError(f"{path} exists; pass --force to overwrite it (or choose another {option})")
 
 
+def titled_table(title: str):
+    """A rich ``Table`` at least as wide as its title: rich wraps a title to the table's width, and a
+    narrow summary (three columns of numbers) otherwise split its title over two lines."""
+    from rich.table import Table
+
+    return Table(title=title, min_width=len(title))
+
+
 def print_failed_routes(failures) -> None:
     """The table of routes whose task raised (``parallel.TaskFailure``s); a rerun retries only these."""
     from rich.markup import escape
-    from rich.table import Table
 
-    table = Table(title=f"{len(failures)} route(s) failed (rerun to retry only these)")
+    table = titled_table(f"{len(failures)} route(s) failed (rerun to retry only these)")
     table.add_column("route")
     table.add_column("error")
     for f in failures:

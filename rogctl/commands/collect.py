@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers, titled_table
 
 
 def collect(
@@ -88,7 +87,7 @@ def collect(
         print_failed_routes(result.failures)
         raise typer.Exit(1)
     if trigger is None:
-        table = Table(title=f"pre-training samples ({expert}, every {cfg.every} frames)")
+        table = titled_table(f"pre-training samples ({expert}, every {cfg.every} frames)")
         table.add_column("scenario")
         table.add_column("samples", justify="right")
         for name, count in result.per_scenario.items():
@@ -110,7 +109,7 @@ def _print_dagger_summary(out: Path) -> None:
     samples = pl.read_parquet(out, columns=["trigger", "event_type", "phase"]).rename({"event_type": "outcome"})
     by_phase = samples.group_by(["trigger", "outcome"]).agg((pl.col("phase") == "pre").sum().alias("pre"), (pl.col("phase") == "post").sum().alias("post"))
     summary = events.join(by_phase, on=["trigger", "outcome"], how="full", coalesce=True).fill_null(0).sort(["trigger", "outcome"])
-    table = Table(title="takeover events and samples")
+    table = titled_table("takeover events and samples")
     for col in ("trigger", "outcome", "events", "pre samples", "post samples"):
         table.add_column(col, justify="left" if col in ("trigger", "outcome") else "right")
     for row in summary.iter_rows(named=True):

@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers, titled_table
 
 PAPER = {("pre-takeover", 20): 43.18, ("pre-takeover", 40): 29.58, ("post-takeover", 40): 0.47}
 
@@ -57,7 +56,7 @@ def diagnose(
     if result.failures:
         print_failed_routes(result.failures)
         raise typer.Exit(1)
-    table = Table(title="PDM-Lite plans under rollout: pre- vs post-takeover collisions")
+    table = titled_table("PDM-Lite plans under rollout: pre- vs post-takeover collisions")
     for col in ("Split", "Window", "Samples", "Collision", "Rate", "paper"):
         table.add_column(col, justify="left" if col == "Split" else "right")
     for row in result.table.iter_rows(named=True):

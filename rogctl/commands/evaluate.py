@@ -6,9 +6,8 @@ from pathlib import Path
 
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, progress_bar, refuse_overwrite, start_route_workers
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, progress_bar, refuse_overwrite, start_route_workers, titled_table
 
 
 def evaluate(
@@ -88,8 +87,8 @@ def evaluate(
 
 
 def _print_summary(name: str, benchmark: str, s: dict, out: Path) -> None:
-    table = Table(title=f"{name} on {benchmark}: {s['n_routes']} routes (95 % bootstrap CI)")
-    for col in ("metric", "mean", "95 % CI"):
+    table = titled_table(f"{name} on {benchmark}: {s['n_routes']} routes")
+    for col in ("metric", "mean", "95 % bootstrap CI"):
         table.add_column(col, justify="right")
     for key, label in (("ds", "Driving score"), ("sr", "Success rate"), ("rc", "Route completion")):
         table.add_row(label, f"{s[key + '_mean']:.1f}", f"[{s[key + '_lo']:.1f}, {s[key + '_hi']:.1f}]")

@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
-from rogctl.commands._common import UserError, command_line, console, refuse_nonfinite_features, refuse_overwrite
+from rogctl.commands._common import UserError, command_line, console, refuse_nonfinite_features, refuse_overwrite, titled_table
 
 
 def filter_cmd(
@@ -26,14 +25,14 @@ def filter_cmd(
         raise UserError(f"{', '.join(map(str, inputs))}: no samples to filter")
     refuse_nonfinite_features(df, ", ".join(map(str, inputs)))
     kept, report = apply_filters(df, observability=not no_observability_filter)
-    table = Table(title=f"filter: {report.rows_in} samples in")
+    table = titled_table(f"filter: {report.rows_in} samples in")
     table.add_column("rule (in order)")
     table.add_column("removed", justify="right")
     for name, n in report.removed:
         table.add_row(name, str(n))
     table.add_row("[bold]kept", f"[bold]{kept.height}")
     console.print(table)
-    comp = Table(title="kept samples by trigger and phase (paper Tab. 7)")
+    comp = titled_table("kept samples by trigger and phase (paper Tab. 7)")
     for col in ("trigger", "phase", "samples"):
         comp.add_column(col, justify="right" if col == "samples" else "left")
     for row in report.kept.iter_rows(named=True):

@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.table import Table
 
-from rogctl.commands._common import UserError, console, err_console
+from rogctl.commands._common import UserError, console, err_console, titled_table
 
 
 def report(
@@ -34,7 +33,7 @@ def report(
     except ReportInputError as exc:  # a missing input, an unknown table or event: one line, exit 2
         raise UserError(str(exc)) from None
     if result.claims:
-        summary = Table(title="Claims (95 % bootstrap CIs)")
+        summary = titled_table("Claims (95 % bootstrap CIs)")
         for col in ("ID", "measured effect", "effect", "verdict"):
             summary.add_column(col)
         for c in result.claims:

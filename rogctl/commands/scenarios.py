@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import typer
-from rich.table import Table
 
-from rogctl.commands._common import ProfileOption, console, load_profile_or_fail
+from rogctl.commands._common import ProfileOption, console, load_profile_or_fail, titled_table
 
 
 def scenarios(
@@ -18,19 +17,19 @@ def scenarios(
 
     prof = load_profile_or_fail(profile)
     if benchmark is None:
-        table = Table(title="Scenario types")
+        table = titled_table("Scenario types")
         for col in ("type", "ability", "situation"):
             table.add_column(col)
         for t in [*SCENARIO_TYPES.values(), *COMPOSITE_TYPES.values()]:
             table.add_row(t.name, t.ability, t.description)
         console.print(table)
-        table = Table(title="Variants (OOD generalization)")
+        table = titled_table("Variants (OOD generalization)")
         for col in ("variant", "class"):
             table.add_column(col)
         for v in VARIANTS.values():
             table.add_row(v.name, v.ood_class)
         console.print(table)
-        table = Table(title=f"Benchmarks (profile {prof['name']})")
+        table = titled_table(f"Benchmarks (profile {prof['name']})")
         table.add_column("benchmark")
         table.add_column("routes", justify="right")
         for b in BENCHMARKS:
@@ -40,7 +39,7 @@ def scenarios(
     if benchmark not in BENCHMARKS:
         raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
     routes = benchmark_routes(benchmark, prof)
-    table = Table(title=f"{benchmark} benchmark, profile {prof['name']}: {len(routes)} routes")
+    table = titled_table(f"{benchmark} benchmark, profile {prof['name']}: {len(routes)} routes")
     for col in ("id", "type", "variant", "seed", "length [m]", "ability"):
         table.add_column(col, justify="right" if col in ("seed", "length [m]") else "left")
     for spec in routes:
