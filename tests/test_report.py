@@ -9,6 +9,7 @@ method (C4 holds), post-takeover only 10 above it (C5 reversed), RoG-Expert 5 be
 from __future__ import annotations
 
 import re
+import shutil
 from pathlib import Path
 
 import matplotlib.image as mpimg
@@ -403,11 +404,7 @@ def test_report_figures_include_a_replanning_event_or_say_why_not(study, tmp_pat
     assert (tmp_path / "out" / "figures" / "replan_0.png").is_file()  # the study's takeover 0 replanned with success
     assert "replan_0.png" in (tmp_path / "out" / "README.md").read_text()
     partial = tmp_path / "data"
-    partial.mkdir()
-    for path in study.rglob("*.parquet"):
-        if "takeovers" not in path.name:
-            (partial / path.relative_to(study)).parent.mkdir(parents=True, exist_ok=True)
-            (partial / path.relative_to(study)).write_bytes(path.read_bytes())
+    shutil.copytree(study, partial, ignore=shutil.ignore_patterns("*takeovers*"))
     code, _, err = rogctl(["report", "--data", partial, "--out", tmp_path / "partial", "--figures"], capsys)
     assert code == 0, err
     assert (tmp_path / "partial" / "figures" / "scores.png").is_file()
