@@ -25,6 +25,14 @@ def test_replan_success_and_failure_need_imminent_rttc():
     assert t.update(False, 0.3, True) is None  # no emergency stop requested
 
 
+def test_no_replanning_without_a_responsible_actor_triggers_nothing():
+    """Alg. 2 returns ∅ when PDM-Collision names no actor (a red-light stop): the expert reports
+    replan_success None, which is neither a success nor a failure, even with an imminent R-TTC."""
+    t = SolvabilityTrigger()
+    assert t.update(True, 0.5, None) is None
+    assert t.update(True, 0.5, False) == "replan_failure"
+
+
 def test_repeated_replan_success_two_of_four():
     t = SolvabilityTrigger()
     assert t.update(True, 1.3, True) is None  # 1 of 4

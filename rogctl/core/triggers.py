@@ -63,9 +63,11 @@ class SolvabilityTrigger:
 
     def update(self, emergency_stop: bool, rttc_s: float, replan_success: bool | None) -> str | None:
         """One frame of the expert's report: emergency stop requested, R-TTC of nominal braking
-        (inf when it does not collide), whether replanning found a collision-free candidate."""
+        (inf when it does not collide), whether replanning found a collision-free candidate — None
+        when Alg. 2 did not replan (no collision-relevant actor o, e.g. a stop for a red light: Alg. 2
+        returns ∅ there, so replanning neither succeeded nor failed and nothing triggers)."""
         c = self.config
-        needs_replan = bool(emergency_stop) and np.isfinite(rttc_s)
+        needs_replan = bool(emergency_stop) and np.isfinite(rttc_s) and replan_success is not None
         success = needs_replan and bool(replan_success)
         self._success.append(success)
         if not needs_replan:
