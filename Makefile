@@ -94,7 +94,9 @@ $(D)/variants/abl_no_fov/collect_%.parquet: $(D)/models/pretrained.pt
 $(D)/variants/pdm_dagger/collect_%.parquet: $(D)/models/pretrained.pt
 	rm -f $@ && $(RUN) collect --trigger $* --model $< --expert pdm_lite $(P) $(W) --out $@
 
-# 4. Filter (App. D.6) → post-training data of each variant.
+# 4. Filter (App. D.6) → post-training data of each variant. The observability rule is part of FoV
+#    alignment (paper Sec. 3.4: it makes the RoG-Expert), so the −FoV ablation and the conventional
+#    PDM-Lite DAgger baseline go without it.
 $(D)/post.parquet: $(D)/collect_infraction.parquet $(D)/collect_solvability.parquet
 	$(RUN) filter $^ --out $@ --force
 $(D)/variants/abl_no_expansion/post.parquet: $(D)/variants/abl_no_expansion/collect_infraction.parquet $(D)/variants/abl_no_expansion/collect_solvability.parquet
@@ -104,7 +106,7 @@ $(D)/variants/abl_no_solvability/post.parquet: $(D)/collect_infraction.parquet
 $(D)/variants/abl_no_fov/post.parquet: $(D)/variants/abl_no_fov/collect_infraction.parquet $(D)/variants/abl_no_fov/collect_solvability.parquet
 	$(RUN) filter $^ --no-observability-filter --out $@ --force
 $(D)/variants/pdm_dagger/post.parquet: $(D)/variants/pdm_dagger/collect_infraction.parquet
-	$(RUN) filter $^ --out $@ --force
+	$(RUN) filter $^ --no-observability-filter --out $@ --force
 
 # 5. Mix 3:1 with pre-training data and post-train the pre-trained student. Post-takeover only keeps
 #    only the post-takeover samples of the full method's data.

@@ -34,3 +34,16 @@ def test_every_route_stage_of_the_study_gets_the_fan_out_options(tmp_path, varia
         assert options in line, line
         if "--address" not in options:
             assert "--address" not in line
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
+def test_only_the_fov_ablation_and_the_pdm_lite_baseline_skip_the_observability_filter(tmp_path):
+    """The observability rule is part of FoV alignment (paper Sec. 3.4: it makes the RoG-Expert): the
+    −FoV ablation and the conventional PDM-Lite DAgger baseline filter without it, every other run with it."""
+    dry_run = subprocess.run(
+        ["make", "--no-print-directory", "-n", "-C", str(ROOT), "study", "PROFILE=quick", f"D={tmp_path}"],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    filters = {re.search(r"--out (\S+)", line).group(1): line for line in dry_run.splitlines() if "rogctl filter " in line}
+    without = {Path(out).parent.name for out, line in filters.items() if "--no-observability-filter" in line}
+    assert len(filters) == 5 and without == {"abl_no_fov", "pdm_dagger"}, filters
