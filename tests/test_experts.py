@@ -9,7 +9,7 @@ from rogctl.core.expert import PDMLiteConfig, PDMLiteExpert, RogExpert, make_exp
 from rogctl.core.expert.pdm_lite import idm_target_speed
 from rogctl.core.expert.rog import evaluate_candidates, evaluate_candidates_loop, lane_valid, local_shift, shift_weights
 from rogctl.core.geometry import as_complex
-from rogctl.core.rollout import first_collision
+from rogctl.core.rollout import collision_interval, first_collision
 from rogctl.core.sim import networks
 from rogctl.core.sim.route import RouteLeg
 from rogctl.core.sim.scenarios import SceneBuilder, Variant, _junction_route
@@ -155,20 +155,23 @@ def test_rog_shifts_around_an_obstacle_that_braking_cannot_avoid():
 
 def test_local_shift_works_around_where_nominal_braking_meets_the_actor():
     # App. D.3: the interval comes from the collision prediction at target speed zero, not from
-    # PDM-Collision's no-brake forecast with its inflated ego box
+    # PDM-Collision's no-brake forecast (both with PDM-Lite's inflated boxes, App. D.7)
     world = angled_obstacle_world()
     expert = RogExpert()
     expert.reset(world)
     plan = expert.plan(world)
     replan = expert.expand(world, plan)
     car = expert.predicted_actors(plan)
-    collides, frame, _ = first_collision(replan.braking, car, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=False)
+    collides, first, last, _ = collision_interval(replan.braking, car, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=True)
     assert collides[0]
-    braking_meets, _ = plan.table.for_rows(np.zeros(1, dtype=np.int64)).project(as_complex(replan.braking.poses[0, frame, :2]))
-    no_brake_meets, _ = plan.table.for_rows(np.zeros(1, dtype=np.int64)).project(as_complex(plan.forecast.poses[0, plan.overlap_frames[:1], :2]))
+    project = plan.table.for_rows(np.zeros(2, dtype=np.int64)).project
+    braking_meets, _ = project(as_complex(replan.braking.poses[0, [first[0], last[0]], :2]))
+    no_brake_meets, _ = project(as_complex(plan.forecast.poses[0, list(plan.overlap_frames), :2]))
     half = 0.5 * (world.ego.LENGTH + 4.6)
     assert replan.shift_m[0] == pytest.approx(float(braking_meets[0]) - 5.0 - half, abs=1e-9)
-    assert abs(no_brake_meets[0] - braking_meets[0]) > 0.5  # the two forecasts disagree: the test tells them apart
+    assert replan.shift_m[1] == pytest.approx(float(braking_meets[1]) + 2.0 + half, abs=1e-9)
+    # the two forecasts meet the car at other places (by 0.16 and 0.36 m): the test tells them apart
+    assert np.abs(no_brake_meets - braking_meets).min() > 0.1
 
 
 def test_rog_tries_both_sides_of_an_actor_dead_ahead():
@@ -302,3 +305,34 @@ def test_the_responsible_actor_is_validated_against_even_when_it_follows():
     plan.where = replace(plan.where, trailing=trailing)
     kept = expert.predicted_actors(plan)
     assert list(kept.ids) == [plan.actors.ids[o]]
+
+
+def test_the_diagnostic_checks_the_experts_own_plan_rollout():
+    """App. D.1: the diagnostic executes PDM-Lite's plan with the controller-in-the-loop rollout — the
+    expert's own rollout, which continues its PID windows (a fresh controller drives another path) —
+    and checks it with PDM-Lite's inflation on both sides (App. D.7)."""
+    from rogctl.core.diagnose import plan_collision
+    from rogctl.core.rollout import actor_rollout, ego_rollout
+
+    b = straight_road(limit=15.0)
+    # a car parked 2.2 m beside the lane centre, ~37 m ahead when checked: the plan's true boxes pass
+    # it, PDM-Lite's inflated ones (ego width × 1.2) overlap it
+    b.static(("a", "b", 1), START + 55.0, 2.2, 4.6, 2.0, label="parked_car")
+    world = b.build(ego_lane_route(), 14.2, META)  # near the limit: the throttle PID is not saturated
+    expert = PDMLiteExpert()
+    drive(world, expert, 25)
+    ego, before = world.ego_state.copy(), expert.state
+    out = expert.act(world)
+    plan = out.info["plan_rollout"]
+    path, target = out.info["nominal_path"], np.array([out.target_speed])
+    own = ego_rollout(ego, path[None], target, plan.horizon, before, expert.controller)
+    np.testing.assert_allclose(plan.poses, own.poses, atol=1e-9)
+    fresh = ego_rollout(ego, path[None], target, plan.horizon)
+    assert np.abs(fresh.poses[..., :2] - plan.poses[..., :2]).max() > 1e-3  # not the reset controller's rollout
+
+    verdict = plan_collision(world, out)
+    actors = actor_rollout(world.actors(), plan.horizon, ego[:2], ego_speed=float(ego[3]), near_lane_change=out.info["near_lane_change"])
+    collides, frame, _ = first_collision(plan, actors, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=True)
+    assert verdict["collides"] and verdict["collision_frame"] == int(frame[0]) > 0
+    plain = actor_rollout(world.actors(), plan.horizon, ego[:2], ego_speed=float(ego[3]), inflate=False)
+    assert not first_collision(plan, plain, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=False)[0][0]

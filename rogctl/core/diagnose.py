@@ -3,10 +3,12 @@ preventive?
 
 The student drives the train routes; PDM-Lite runs in shadow and takes over on a *collision*
 (40 post-takeover frames). For every frame, PDM-Lite's plan of that frame (nominal path, target
-speed) is rolled out with the controller-in-the-loop model (Alg. 1) over the plan horizon and checked
-against the actors' non-reactive forecasts (true boxes, no inflation: a real predicted overlap). The
-table counts, per window W (the last W student frames before each collision) and for the post-takeover
-frames, how many of those plans still collide.
+speed), rolled out with the controller-in-the-loop model (Alg. 1) over the plan horizon — the expert's
+own rollout, which continues its controller's PID windows as executing the plan would —, is checked
+against the actors' non-reactive forecasts with PDM-Lite's box inflation on both sides (App. D.7: the
+rollout model's inflation accounts for the uncertainty of the actor forecasts and of the ego's
+execution). The table counts, per window W (the last W student frames before each collision) and for
+the post-takeover frames, how many of those plans still collide.
 """
 
 from __future__ import annotations
@@ -31,22 +33,22 @@ if TYPE_CHECKING:
 COLLISIONS = ("collision_vehicle", "collision_static", "collision_pedestrian")
 
 
-def plan_collision(world, expert_out, horizon: int = 50) -> dict:
-    """Roll this frame's PDM-Lite plan out and check it against the actor forecasts."""
-    from rogctl.core.rollout import actor_rollout, ego_rollout, first_collision
-
+def plan_collision(world, expert_out) -> dict:
+    """Check this frame's PDM-Lite plan, as the expert rolled it out (``info["plan_rollout"]``, the
+    plan horizon), against the actor forecasts; PDM-Lite's inflation on the ego and the actors."""
     from rogctl.core.geometry import boxes_overlap
+    from rogctl.core.rollout import actor_rollout, first_collision
 
-    path = expert_out.info["nominal_path"]
+    rollout = expert_out.info["plan_rollout"]
+    horizon = rollout.horizon
     ego = world.ego_state
-    rollout = ego_rollout(ego, path[None], np.array([expert_out.target_speed]), horizon)
     actors = world.actors()
     if len(actors):
         # An actor the ego already touches is a collision that happened, not one the plan could
         # prevent: our world lets the ego pass through (no contact physics), so leave it out.
         actors = actors.select(~boxes_overlap(world.ego_box[None], actors.boxes))
-    actors = actor_rollout(actors, horizon, ego[:2], ego_speed=float(ego[3]), inflate=False)
-    collides, frame, _ = first_collision(rollout, actors, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=False)
+    actors = actor_rollout(actors, horizon, ego[:2], ego_speed=float(ego[3]), near_lane_change=bool(expert_out.info["near_lane_change"]))
+    collides, frame, _ = first_collision(rollout, actors, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=True)
     return {"collides": bool(collides[0]), "collision_frame": int(frame[0]), "ego_speed": float(ego[3])}
 
 

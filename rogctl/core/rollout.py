@@ -16,10 +16,10 @@ Frame convention: rollout frame ``k`` (0-based) is the state *after* ``k + 1`` s
 Box inflation (PDM-Lite's forecast margins, :class:`InflationConfig`) is a choice of the caller:
 
 - PDM-Collision (``expert/pdm_lite.py``) inflates both the ego (``inflate_ego=True``) and the actors;
-- Alg. 2's collision-free test (``expert/rog.py``) uses the true ego box and the inflated actor
-  forecasts (the margins model forecast uncertainty of the *actors*; inflating the ego too would call
-  a plan that stops 1 m behind a car a collision);
-- the diagnose study can ask for plain boxes on both sides (``actor_rollout(..., inflate=False)``).
+- Alg. 2's collision-free test (``expert/rog.py``) and the diagnose study do too (App. D.7: the
+  inflation accounts for the uncertainty of both the actor forecasts and the ego's execution);
+  ``RogConfig.validate_inflated_ego`` / ``validate_inflated_actors`` switch either side off;
+- plain boxes on both sides: ``actor_rollout(..., inflate=False)`` and ``inflate_ego=False``.
 """
 
 from __future__ import annotations

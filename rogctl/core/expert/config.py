@@ -91,7 +91,9 @@ class RogConfig:
     min_lateral_speed_mps: float = 0.3  # below this the actor has no lateral "direction of motion":
     # shift away from where it stands instead
     validate_inflated_actors: bool = True  # collision-free test against PDM-Lite's inflated forecasts
-    validate_inflated_ego: bool = False  # … with the true ego box (see core/rollout.py)
+    # … and the inflated ego box: App. D.7 uses PDM-Lite's inflation "to account for uncertainty in both
+    # the predicted actor rollouts and the estimated execution of the ego action"
+    validate_inflated_ego: bool = True
     hold_replan: bool = True  # ours: keep driving a replanned path until its shifted segment is passed
     ignore_trailing: bool = True  # followers on the route are IDM vehicles that brake for us; a
     # non-reactive forecast would make every braking plan "collide" with them

@@ -323,6 +323,7 @@ class PDMLiteExpert:
             "near_lane_change": plan.near_lane_change,
             "nominal_path": plan.path,
             "nominal_temp": plan.temp,
+            "plan_rollout": plan.rollout,  # Alg. 1 of (path, target speed) from the expert's controller state
         }
 
     # --- the plan ------------------------------------------------------------------------------------

@@ -25,7 +25,7 @@ is PDM-Lite's own plan rollout in an emergency stop, so nominal braking and ever
 one batch. Where braking misses that actor, PDM-Collision's interval is used.
 
 Choices the paper leaves open (:class:`~rogctl.core.expert.config.RogConfig`): the collision-free test
-uses PDM-Lite's inflated actor forecasts with the true ego box and leaves out followers on the route;
+uses PDM-Lite's inflated boxes (actors and ego, App. D.7) and leaves out followers on the route;
 an actor that hardly moves sideways is avoided on the side away from where it stands, and on both
 sides when it stands dead ahead (the side with more lane-valid room first at each offset); and a
 replanned path is held until its shifted segment is passed, so the manoeuvre is not dropped when the
