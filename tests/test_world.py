@@ -143,6 +143,23 @@ def test_stopping_at_red_is_no_infraction_and_npcs_queue():
     assert npc.speed < 0.5 and npc.position[0] < 150.0  # IDM stopped at the red stop line
 
 
+def test_lb2_min_speed_traffic_counts_stopped_vehicles_efficiency_traffic_does_not():
+    """LB2's MinimumSpeedRouteTest averages every background vehicle, stopped ones included; the
+    efficiency background only moving ones (DESIGN §9)."""
+    b = _straight_scene()
+    lane = b.network.get_lane(("a", "b", 1))
+    light = TrafficLight(1, ("a", "b", 1), 60.0, 0, lane.position(60.0, 0.0), 0.0)
+    b.signals.append(SignalController([light], SignalTiming(green_s=0.0, amber_s=0.0, all_red_s=100.0)))
+    b.vehicle(("a", "b", 1), 50.0, 0.0, target_speed=10.0, lane_change=False)  # stands at the red light
+    b.vehicle(("a", "b", 1), 25.0, 8.0, target_speed=8.0, lane_change=False)  # drives up behind it
+    world = b.build([RouteLeg(("a", "b", 0), 20.0, 350.0)], 0.0, SceneMeta("test", "base", 0, "-"))
+    world.step(np.array([0.0, 1.0, 0.0]))
+    speeds = world.actors().speed
+    log = world.log.arrays()
+    assert log["traffic_speed"][0] == pytest.approx(speeds.mean()) and speeds.min() < 0.5 < speeds.max()
+    assert log["background_speed"][0] == pytest.approx(speeds[speeds > 0.5].mean())
+
+
 def test_leaving_the_road_is_outside_lanes():
     b = _straight_scene(lanes=1)
     world = b.build([RouteLeg(("a", "b", 0), 50.0, 350.0)], 8.0, SceneMeta("test", "base", 0, "-"))

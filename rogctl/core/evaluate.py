@@ -50,7 +50,7 @@ def score_route(world: World, spec: RouteSpec, driver: str, frames: list[tuple],
     events = [{"route_id": spec.route_id, "driver": driver, "frame": e.frame, "type": e.type, "actor_id": e.actor_id if e.actor_id >= 0 else None, "value": float(e.value)} for e in world.events]
     min_speed_pcts = None
     if spec.benchmark == "long":  # LB2 min speed applies to the long benchmark only
-        min_speed_pcts, close = metrics.min_speed_checkpoints(speed, background, log["progress_m"], world.route.length_m, n=4)
+        min_speed_pcts, close = metrics.min_speed_checkpoints(speed, log["traffic_speed"], log["progress_m"], world.route.length_m, n=4)
         for pct, row in zip(min_speed_pcts.tolist(), close.tolist()):
             if pct < 100.0:  # at the frame that closed the checkpoint (log row i is frame i + 1)
                 events.append({"route_id": spec.route_id, "driver": driver, "frame": min(row, len(speed) - 1) + 1, "type": "min_speed", "actor_id": None, "value": float(pct)})
