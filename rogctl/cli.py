@@ -49,7 +49,7 @@ for name in ("evaluate", "collect", "finetune", "diagnose", "filter", "mix", "re
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point: user mistakes print one line and exit 2; everything else propagates."""
-    from rogctl.commands._common import report_user_error, user_error_types
+    from rogctl.commands._common import interrupt_note, report_user_error, user_error_types
 
     try:  # typer ≥ 0.25 vendors click; older releases depend on it
         from typer._click.exceptions import NoArgsIsHelpError, UsageError
@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> None:
     except (Abort, KeyboardInterrupt):
         result = 130
     if result == 130:  # typer returns Ctrl-C as exit code 130 in non-standalone mode
-        print("rogctl: interrupted; finished routes are kept and a rerun resumes", file=sys.stderr)
+        print(f"rogctl: interrupted; {interrupt_note()}", file=sys.stderr)
     if isinstance(result, int) and result:
         sys.exit(result)
 

@@ -170,11 +170,30 @@ def test_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, sa
         return (loss * math.nan, lg, lt) if calls["n"] == 6 else (loss, lg, lt)  # epoch 0 has 4 steps (+1 val)
 
     monkeypatch.setattr(train_module, "_losses", poisoned)
-    with pytest.raises(FinetuneError, match=r"loss became nan at step 5 \(epoch 1\); stopped; last good checkpoint .*m.pt \(epoch 0\)"):
+    with pytest.raises(FinetuneError, match=r"loss became nan at step 5 \(epoch 1\); stopped; last good state in .*m.partial.pt \(epoch 0\); .*m.pt was not written"):
         run_finetune(scratch(tmp_path, samples, epochs=3))
-    header = load_checkpoint(tmp_path / "m.pt")[3]
+    header = load_checkpoint(tmp_path / "m.partial.pt")[3]
     assert header["provenance"]["epoch"] == 0
-    assert read_table(tmp_path / "m.log.parquet", "train_log").num_rows == 4
+    assert read_table(tmp_path / "m.partial.log.parquet", "train_log").num_rows == 4
+    assert not (tmp_path / "m.pt").exists() and not (tmp_path / "m.log.parquet").exists()  # no model that is not one
+
+
+def test_an_interrupted_training_leaves_its_last_epoch_beside_the_checkpoint_path_not_at_it(tmp_path, samples):
+    """Only a finished training writes MODEL.pt: a stage never takes a stopped one for a model."""
+    seen = []
+
+    def interrupt(step, loss):
+        seen.append(step)
+        if step == 6:  # in epoch 1 (4 steps an epoch)
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_finetune(scratch(tmp_path, samples, epochs=3), progress=interrupt)
+    assert not (tmp_path / "m.pt").exists() and not (tmp_path / "m.log.parquet").exists()
+    assert load_checkpoint(tmp_path / "m.partial.pt")[3]["provenance"]["epoch"] == 0
+    result = run_finetune(scratch(tmp_path, samples, epochs=3))  # a rerun starts over and finishes
+    assert result.checkpoint == tmp_path / "m.pt" and load_checkpoint(result.checkpoint)[3]["provenance"]["epoch"] == 2
+    assert not (tmp_path / "m.partial.pt").exists() and not (tmp_path / "m.partial.log.parquet").exists()
 
 
 def test_config_needs_exactly_one_of_init_and_from_scratch(tmp_path, samples):
@@ -221,3 +240,17 @@ def test_mix_says_when_the_pretraining_pool_cannot_fill_the_ratio(tmp_path, samp
     assert "holds only 10 pre-training samples, 32 wanted: the mix is 96:10, not 3:1" in printed
     mix_record = json.loads(pq.read_schema(out).metadata[b"rogctl.provenance"])["mix"]
     assert mix_record["pretrain_wanted"] == 32 and mix_record["pretrain_used"] == 10
+
+
+def test_the_cli_says_where_an_interrupted_training_left_its_last_epoch(tmp_path, samples, monkeypatch, capsys):
+    from rogctl.cli import main
+
+    def interrupted(cfg, progress=None, on_start=None):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_module, "run_finetune", interrupted)
+    with pytest.raises(SystemExit) as exit_:
+        main(["finetune", str(samples), "--from-scratch", "--out", str(tmp_path / "m.pt"), "--profile", "quick"])
+    assert exit_.value.code == 130
+    err = capsys.readouterr().err
+    assert "interrupted; the last finished epoch is in" in err and "m.partial.pt" in err and "m.pt was not written" in err

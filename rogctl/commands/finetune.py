@@ -8,12 +8,12 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from rogctl.commands._common import ProfileOption, UserError, command_line, console, load_profile_or_fail, progress_bar, refuse_overwrite
+from rogctl.commands._common import ProfileOption, UserError, command_line, console, load_profile_or_fail, on_interrupt, progress_bar, refuse_overwrite
 
 
 def finetune(
     data: list[Path] = typer.Argument(..., help="samples Parquet file(s)."),
-    out: Path = typer.Option(..., "--out", help="Output checkpoint (.pt); the log goes to NAME.log.parquet."),
+    out: Path = typer.Option(..., "--out", help="Output checkpoint (.pt), written when training ends (until then each finished epoch goes to NAME.partial.pt); the log goes to NAME.log.parquet."),
     init: Path = typer.Option(None, "--init", help="Start from this checkpoint (post-training)."),
     from_scratch: bool = typer.Option(False, "--from-scratch", help="Train a fresh model (pre-training; the profile's lr/epochs)."),
     profile: str = ProfileOption,
@@ -29,7 +29,7 @@ def finetune(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing checkpoint."),
 ) -> None:
     """AdamW + L1 imitation on the geo and temp heads; deterministic with --seed."""
-    from rogctl.core.train import FinetuneConfig, FinetuneError, run_finetune
+    from rogctl.core.train import FinetuneConfig, FinetuneError, partial_path_for, run_finetune
 
     if from_scratch == (init is not None):
         raise UserError("give exactly one of --init MODEL and --from-scratch")
@@ -47,6 +47,7 @@ def finetune(
         val_fraction=(0.1 if from_scratch else 0.0) if val_fraction is None else val_fraction,
         command=command_line(), profile=prof["name"],
     )
+    on_interrupt(f"the last finished epoch is in {partial_path_for(out)}; {out} was not written (a rerun starts over)")
     with progress_bar(TextColumn("[bold]finetune[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn()) as bar:
         task = bar.add_task("steps", total=None, loss="–")
         try:

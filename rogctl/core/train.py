@@ -8,9 +8,12 @@
    whose featurizer must match the data's;
 3. split train/validation by route (a deterministic function of the seed), so no route is in both;
 4. AdamW on the L1 imitation loss λ_geo·|geo − geo*| + λ_temp·|temp − temp*|, shuffled by a seeded
-   ``torch.Generator``; at each epoch end the validation loss is computed and the checkpoint saved,
-   so the file on disk is always the last good state;
-5. a non-finite loss stops training with :class:`FinetuneError` (the last good checkpoint stays);
+   ``torch.Generator``; at each epoch end the validation loss is computed and the state saved to
+   ``MODEL.partial.pt`` (:func:`partial_path_for`, with its log), so the file on disk is always the
+   last good state — and the checkpoint path itself only ever holds a finished run: the partial file
+   is moved there when training ends (an interrupted run leaves nothing a stage would take for a model);
+5. a non-finite loss stops training with :class:`FinetuneError` (the last good state stays in the
+   partial file);
 6. the per-step log (``train_log``) is written next to the checkpoint as ``MODEL.log.parquet``.
 
 Same data and seed → identical weights (dropout is 0 by default; any other randomness draws from a
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -107,6 +111,13 @@ def log_path_for(checkpoint: Path) -> Path:
     """``data/models/NAME.pt`` → ``data/models/NAME.log.parquet``."""
     checkpoint = Path(checkpoint)
     return checkpoint.with_name(checkpoint.stem + ".log.parquet")
+
+
+def partial_path_for(checkpoint: Path) -> Path:
+    """``data/models/NAME.pt`` → ``data/models/NAME.partial.pt``: a running (or stopped) training's last
+    finished epoch, moved to ``NAME.pt`` when the training ends."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.with_name(checkpoint.stem + ".partial" + checkpoint.suffix)
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -278,7 +289,7 @@ def run_finetune(
     generator = torch.Generator().manual_seed(cfg.seed)
     train_index = torch.from_numpy(train_rows)
     log = {name: [] for name in ("step", "epoch", "loss", "loss_geo", "loss_temp", "val_loss", "lr")}
-    log_path = log_path_for(cfg.out)
+    log_path, partial = log_path_for(cfg.out), partial_path_for(cfg.out)
     step, epochs_done, val_loss = 0, 0, math.nan
     saved_epoch: int | None = None
     if on_start is not None:
@@ -287,8 +298,9 @@ def run_finetune(
     def write_log(final: bool = False) -> pa.Table:
         # the final log also records the training's wall seconds (the report's cost estimate)
         extra = {"checkpoint": str(cfg.out)} | ({"train_wall_s": round(time.perf_counter() - t0, 2)} if final else {})
-        write_table(log_path, log, "train_log", provenance | extra)
-        return read_table(log_path, "train_log")
+        path = log_path if final else log_path_for(partial)
+        write_table(path, log, "train_log", provenance | extra)
+        return read_table(path, "train_log")
 
     model.train()
     with torch.random.fork_rng(devices=[]):
@@ -307,8 +319,8 @@ def run_finetune(
                 # 5. a NaN/inf loss would poison the weights: stop before the update
                 if not torch.isfinite(loss):
                     write_log()
-                    kept = f"last good checkpoint {cfg.out} (epoch {saved_epoch})" if saved_epoch is not None else "no checkpoint was written"
-                    raise FinetuneError(f"loss became {loss.item()} at step {step + 1} (epoch {epoch}); stopped; {kept}")
+                    kept = f"last good state in {partial} (epoch {saved_epoch})" if saved_epoch is not None else "no checkpoint was written"
+                    raise FinetuneError(f"loss became {loss.item()} at step {step + 1} (epoch {epoch}); stopped; {kept}; {cfg.out} was not written")
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()
@@ -323,15 +335,17 @@ def run_finetune(
             if step > epoch_start_step:
                 val_loss = evaluate_loss(model, data, val_rows, cfg)
                 log["val_loss"][-1] = val_loss
-                save_checkpoint(cfg.out, model, featurizer_cfg, model_cfg, provenance | {"epoch": epoch, "step": step, "val_loss": val_loss})
+                save_checkpoint(partial, model, featurizer_cfg, model_cfg, provenance | {"epoch": epoch, "step": step, "val_loss": val_loss})
                 saved_epoch = epoch
                 epochs_done = epoch + 1
                 write_log()
             if step >= total_steps:
                 break
 
-    # 6. log
+    # 6. the finished checkpoint and its log
+    os.replace(partial, cfg.out)
     table = write_log(final=True)
+    log_path_for(partial).unlink(missing_ok=True)
     return FinetuneResult(
         checkpoint=cfg.out,
         log_path=log_path,
