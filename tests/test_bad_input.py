@@ -93,6 +93,11 @@ def make_inputs(d: Path) -> Path:
     (d / "garbage.pt").write_bytes(np.random.default_rng(2).bytes(4096))
     (d / "bad.toml").write_text("name = [unclosed\n")
     (d / "incomplete.toml").write_text('name = "incomplete"\n')
+    tiny = Path(TINY).read_text()
+    (d / "wordy.toml").write_text(tiny.replace("routes_per_type = 1", 'routes_per_type = "two"', 1))
+    (d / "every0.toml").write_text(tiny.replace("pretrain_every = 2", "pretrain_every = 0"))
+    (d / "noisy.toml").write_text(tiny.replace("ego_noise = 0.0", 'ego_noise = "x"'))
+    (d / "typo_types.toml").write_text(tiny.replace('"cut_in", "crossing_object"]', '"cut-in"]'))
     (d / "existing.parquet").write_bytes(b"")
     (d / "existing.pt").write_bytes(b"")
     return d
@@ -135,6 +140,15 @@ CASES = {
     "evaluate/missing-profile": ([*EVAL[:1], "--driver", "pdm_lite", "--profile", "{in}/absent.toml", "--out", "{out}/e.parquet"], "unknown profile"),
     "evaluate/broken-profile": ([*EVAL[:1], "--driver", "pdm_lite", "--profile", "{in}/bad.toml", "--out", "{out}/e.parquet"], "not a valid TOML profile"),
     "evaluate/incomplete-profile": ([*EVAL[:1], "--driver", "pdm_lite", "--profile", "{in}/incomplete.toml", "--out", "{out}/e.parquet"], "lacks"),
+    "evaluate/profile-word-for-count": ([*EVAL[:1], "--driver", "pdm_lite", "--profile", "{in}/wordy.toml", "--out", "{out}/e.parquet"],
+                                        "benchmarks.train.routes_per_type = 'two': expected an integer at least 1"),
+    "evaluate/profile-noise-not-a-number": ([*EVAL[:1], "--driver", "pdm_lite", "--profile", "{in}/noisy.toml", "--out", "{out}/e.parquet"],
+                                            "world.ego_noise = 'x': expected a number at least 0"),
+    "evaluate/profile-unknown-type": ([*EVAL[:1], "--driver", "pdm_lite", "--profile", "{in}/typo_types.toml", "--out", "{out}/e.parquet"],
+                                      "benchmarks.id.types = ['cut-in']: expected a list of scenario types"),
+    "collect/profile-every-0": (["collect", "--profile", "{in}/every0.toml", "--out", "{out}/c.parquet", "--driver", "expert"],
+                                "collect.pretrain_every = 0: expected an integer at least 1"),
+    "scenarios/profile-word-for-count": (["scenarios", "--profile", "{in}/wordy.toml"], "expected an integer"),
     "evaluate/workers-0": ([*EVAL, "--driver", "pdm_lite", "--workers", "0"], "--workers"),
     "evaluate/max-frames-negative": ([*EVAL, "--driver", "pdm_lite", "--max-frames", "-5"], "--max-frames"),
     "evaluate/unknown-backend": ([*EVAL, "--driver", "pdm_lite", "--backend", "dask"], "unknown backend 'dask'"),

@@ -59,32 +59,21 @@ def report_user_error(exc: BaseException) -> None:
     err_console.print(f"[bold red]rogctl: error:[/] {escape(message)}", highlight=False, soft_wrap=True)
 
 
-#: Profile keys the commands read unconditionally (optional ones, e.g. collect.dagger_routes_per_type,
-#: have defaults where they are read).
-PROFILE_KEYS = {
-    "collect": ("max_frames", "pretrain_every"),
-    "finetune": ("pretrain_epochs", "pretrain_lr", "pretrain_batch"),
-    "world": ("ego_noise",),
-}
-
-
 def load_profile_or_fail(name: str) -> dict:
-    """The profile, or a UserError when its TOML is broken or it lacks a key a command reads (a
-    KeyError deep inside a stage would be a traceback)."""
+    """The profile, or a UserError when its TOML is broken or a value a command reads is missing or
+    wrong (:func:`~rogctl.profiles.profile_problems`): a KeyError or ValueError deep inside a stage
+    would be a traceback."""
     import tomllib
 
-    from rogctl.profiles import load_profile
+    from rogctl.profiles import load_profile, profile_problems
 
     try:
         prof = load_profile(name)
     except tomllib.TOMLDecodeError as err:
         raise UserError(f"{name}: not a valid TOML profile ({err})") from None
-    missing = [key for key in ("name", "benchmarks") if key not in prof]
-    for table, keys in PROFILE_KEYS.items():
-        given = prof.get(table)
-        missing += [f"{table}.{key}" for key in keys if not isinstance(given, dict) or key not in given]
-    if missing:
-        raise UserError(f"{name}: profile lacks {', '.join(missing)} (see rogctl/profiles/quick.toml)")
+    problems = profile_problems(prof)
+    if problems:
+        raise UserError(f"profile {name}: {'; '.join(problems)} (see rogctl/profiles/quick.toml)")
     return prof
 
 
