@@ -93,6 +93,7 @@ def make_inputs(d: Path) -> Path:
     (d / "garbage.pt").write_bytes(np.random.default_rng(2).bytes(4096))
     (d / "bad.toml").write_text("name = [unclosed\n")
     (d / "incomplete.toml").write_text('name = "incomplete"\n')
+    (d / "folder.pt").mkdir()
     tiny = Path(TINY).read_text()
     (d / "wordy.toml").write_text(tiny.replace("routes_per_type = 1", 'routes_per_type = "two"', 1))
     (d / "every0.toml").write_text(tiny.replace("pretrain_every = 2", "pretrain_every = 0"))
@@ -148,6 +149,10 @@ CASES = {
                                       "benchmarks.id.types = ['cut-in']: expected a list of scenario types"),
     "collect/profile-every-0": (["collect", "--profile", "{in}/every0.toml", "--out", "{out}/c.parquet", "--driver", "expert"],
                                 "collect.pretrain_every = 0: expected an integer at least 1"),
+    "filter/out-below-a-file": (["filter", "{in}/samples.parquet", "--out", "{in}/samples.parquet/f.parquet"], "is a file, not a folder"),
+    "evaluate/out-below-a-file": (["evaluate", "--profile", TINY, "--driver", "pdm_lite", "--out", "{in}/samples.parquet/sub/e.parquet"], "is a file, not a folder"),
+    "mix/out-in-proc": (["mix", "{in}/samples.parquet", "--pretrain", "{in}/samples.parquet", "--out", "/proc/x.parquet"], "cannot write in /proc"),
+    "finetune/out-is-a-folder": (["finetune", "{in}/samples.parquet", "--from-scratch", "--profile", TINY, "--out", "{in}/folder.pt"], "is a folder"),
     "scenarios/profile-word-for-count": (["scenarios", "--profile", "{in}/wordy.toml"], "expected an integer"),
     "evaluate/workers-0": ([*EVAL, "--driver", "pdm_lite", "--workers", "0"], "--workers"),
     "evaluate/max-frames-negative": ([*EVAL, "--driver", "pdm_lite", "--max-frames", "-5"], "--max-frames"),

@@ -90,9 +90,24 @@ def refuse_nonfinite_features(df, source: str) -> None:
 
 
 def refuse_overwrite(path: Path, force: bool, option: str = "--out") -> None:
-    """Nothing a user produced is silently overwritten: an existing output needs ``--force``."""
+    """Nothing a user produced is silently overwritten: an existing output needs ``--force``. And an
+    output that cannot be written is refused now, not after the stage's work: its nearest existing
+    folder must be a folder this process can create a file in (tried with a temporary file)."""
+    import tempfile
+
+    if path.is_dir():
+        raise UserError(f"{option} {path}: is a folder; expected a file path")
     if path.exists() and not force:
         raise UserError(f"{path} exists; pass --force to overwrite it (or choose another {option})")
+    folder = path.absolute().parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise UserError(f"{option} {path}: {folder} is a file, not a folder")
+    try:
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError as exc:
+        raise UserError(f"{option} {path}: cannot write in {folder} ({exc.strerror or exc})") from None
 
 
 def titled_table(title: str):
