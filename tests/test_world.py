@@ -31,6 +31,23 @@ def test_every_scenario_builds_and_runs_200_frames(scenario, seed):
     assert world.frame > 0 and 0.0 <= world.rc_pct <= 100.0
 
 
+@pytest.mark.parametrize("scenario", [*SCENARIO_TYPES, "long_route"])
+def test_a_world_config_reaches_the_scene_it_builds(scenario):
+    """build_scenario(config=...) builds the world with it: the ego model, the infraction rules (the
+    route's time budget) — not a config swapped in after the ego and the budget were made."""
+    from dataclasses import replace
+
+    from rogctl.core.kinematics import EGO_PARAMS
+    from rogctl.core.sim.world import WorldConfig
+
+    default = build_scenario(scenario, 3)
+    rules = replace(default.config.rules, timeout_factor=2.0 * default.config.rules.timeout_factor)
+    config = WorldConfig(ego=replace(EGO_PARAMS, throttle_accel=1.0), rules=rules)
+    world = build_scenario(scenario, 3, config=config)
+    assert world.config == config and world.ego.params.throttle_accel == 1.0
+    assert world.time_budget_s > default.time_budget_s
+
+
 def test_same_seed_same_scene():
     runs = []
     for _ in range(2):

@@ -143,7 +143,7 @@ def _highway(seed: int, variant: Variant, n_lanes: int = 4, length: float = 900.
     return SceneBuilder(net, junction, seed, variant)
 
 
-def highway_dense(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def highway_dense(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """Dense IDM/MOBIL traffic on a 4-lane highway; the route changes one lane."""
     b = _highway(seed, variant)
     start, ego_lane = 150.0, int(b.rng.integers(1, 3))
@@ -153,10 +153,10 @@ def highway_dense(seed: int, variant: Variant, meta: SceneMeta) -> World:
     _clear_spawn(b, start, ego_lane)
     lc = start + float(b.rng.uniform(60.0, 100.0))
     legs = [RouteLeg(("a", "b", ego_lane), start, lc), RouteLeg(("a", "b", target), lc + 40.0, start + 320.0)]
-    return b.build(legs, 18.0, meta)
+    return b.build(legs, 18.0, meta, config)
 
 
-def hard_brake(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def hard_brake(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """The lead vehicle brakes at 6–8 m/s² at a random time."""
     b = _highway(seed, variant, n_lanes=3)
     start = 100.0
@@ -164,10 +164,10 @@ def hard_brake(seed: int, variant: Variant, meta: SceneMeta) -> World:
     b.vehicle(("a", "b", 1), start + gap, 17.0, target_speed=17.0, lane_change=False, behaviour=Behaviour(brake_at_s=float(b.rng.uniform(3.0, 7.0)), brake_decel=float(b.rng.uniform(6.0, 8.0))))
     for lane in (0, 2):
         b.traffic(("a", "b", lane), 20.0, 600.0, spacing=(30.0, 50.0), speed=(15.0, 20.0))
-    return b.build([RouteLeg(("a", "b", 1), start, start + 280.0)], 17.0, meta)
+    return b.build([RouteLeg(("a", "b", 1), start, start + 280.0)], 17.0, meta, config)
 
 
-def cut_in(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def cut_in(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """An aggressive vehicle in the adjacent lane cuts in close ahead of the ego."""
     b = _highway(seed, variant, n_lanes=3)
     start = 100.0
@@ -176,10 +176,10 @@ def cut_in(seed: int, variant: Variant, meta: SceneMeta) -> World:
     b.vehicle(("a", "b", side), start - 8.0, 22.0, target_speed=20.0, lane_change=False, behaviour=Behaviour(cut_in_lane=("a", "b", 1), cut_in_gap_m=(lo, lo + 4.0), aggressive=True))
     b.vehicle(("a", "b", 1), start + 60.0, 17.0, target_speed=17.0, lane_change=False)
     b.traffic(("a", "b", 2 - side), 20.0, 600.0, spacing=(30.0, 50.0), speed=(15.0, 19.0))
-    return b.build([RouteLeg(("a", "b", 1), start, start + 280.0)], 18.0, meta)
+    return b.build([RouteLeg(("a", "b", 1), start, start + 280.0)], 18.0, meta, config)
 
 
-def merge_slow_traffic(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def merge_slow_traffic(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """The ego merges from an on-ramp into slow, dense traffic."""
     net, junction = networks.merge_road(600.0, variant.lane_width, 12.0)
     b = SceneBuilder(net, junction, seed, variant)
@@ -190,7 +190,7 @@ def merge_slow_traffic(seed: int, variant: Variant, meta: SceneMeta) -> World:
     ramp = net.get_lane(("k", "b", 0))
     lc = float(b.rng.uniform(10.0, 30.0))
     legs = [RouteLeg(("j", "k", 0), 100.0, 150.0), RouteLeg(("k", "b", 0), 0.0, ramp.length), RouteLeg(("b", "c", 2), 0.0, lc), RouteLeg(("b", "c", 1), lc + 25.0, 80.0), RouteLeg(("c", "d", 1), 0.0, 50.0)]
-    return b.build(legs, 10.0, meta)
+    return b.build(legs, 10.0, meta, config)
 
 
 TURNS = {"right": -1, "straight": 2, "left": 1}
@@ -207,7 +207,7 @@ def _junction_route(net, corner: int, turn: str, approach_m: float, exit_m: floa
     ]
 
 
-def junction_turn(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def junction_turn(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """Unsignalized junction: the ego turns or crosses while crossing/oncoming traffic has priority."""
     net, junction = networks.intersection(lane_width=variant.lane_width, speed_limit=URBAN_LIMIT)
     b = SceneBuilder(net, junction, seed, variant)
@@ -216,10 +216,10 @@ def junction_turn(seed: int, variant: Variant, meta: SceneMeta) -> World:
     stream = {"left": (2, 0), "straight": (1, 3), "right": (1, 3)}[turn]  # (approach, destination)
     entry = net.get_lane((f"o{stream[0]}", f"ir{stream[0]}", 0))
     b.traffic((f"o{stream[0]}", f"ir{stream[0]}", 0), 0.0, entry.length - 8.0, spacing=(18.0, 30.0), speed=(9.0, 11.0), target_speed=11.0, destination=f"o{stream[1]}", lane_change=False)
-    return b.build(_junction_route(net, 0, turn, 45.0, 60.0), 8.0, meta)
+    return b.build(_junction_route(net, 0, turn, 45.0, 60.0), 8.0, meta, config)
 
 
-def signalized_junction(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def signalized_junction(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """Junction with traffic lights and cross traffic; running the red is an infraction."""
     net, junction = networks.intersection(lane_width=variant.lane_width, speed_limit=URBAN_LIMIT)
     b = SceneBuilder(net, junction, seed, variant)
@@ -235,10 +235,10 @@ def signalized_junction(seed: int, variant: Variant, meta: SceneMeta) -> World:
         b.traffic((f"o{corner}", f"ir{corner}", 0), 0.0, entry.length - 8.0, spacing=(16.0, 28.0), speed=(8.0, 11.0), target_speed=11.0, destination=f"o{dest}", lane_change=False)
     entry = net.get_lane(("o2", "ir2", 0))
     b.traffic(("o2", "ir2", 0), 0.0, entry.length - 8.0, spacing=(25.0, 40.0), speed=(8.0, 11.0), target_speed=11.0, destination="o0", lane_change=False)
-    return b.build(_junction_route(net, 0, "straight", 70.0, 60.0), 10.0, meta)
+    return b.build(_junction_route(net, 0, "straight", 70.0, 60.0), 10.0, meta, config)
 
 
-def obstacle_in_lane(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def obstacle_in_lane(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """A parked vehicle or construction box blocks the ego lane; the route bypasses it via the next
     lane, which carries traffic."""
     net, junction = networks.straight_road(2, 700.0, variant.lane_width, URBAN_LIMIT + 3.0)
@@ -262,7 +262,7 @@ def obstacle_in_lane(seed: int, variant: Variant, meta: SceneMeta) -> World:
         # with the RC of the stop and no penalty, while driving on costs the static-collision factor.
         # (A route that ended before the wall was completed, unpenalised, by a driver that never braked.)
         legs = [RouteLeg(("a", "b", ego_lane), start, s_obs + 5.0)]
-    return b.build(legs, 10.0, meta)
+    return b.build(legs, 10.0, meta, config)
 
 
 CROSSING_START_M = 1.5  # a crossing object starts this far beside the road's edge [m]
@@ -276,7 +276,7 @@ def crossing_trigger_m(near_trigger_m: float, walk_m: float, lane_width: float) 
     return near_trigger_m * walk_m / (0.5 * lane_width + CROSSING_START_M)
 
 
-def crossing_object(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def crossing_object(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """A small slow pedestrian-like object crosses the road in front of the ego."""
     net, junction = networks.straight_road(2, 600.0, variant.lane_width, URBAN_LIMIT)
     b = SceneBuilder(net, junction, seed, variant)
@@ -291,10 +291,10 @@ def crossing_object(seed: int, variant: Variant, meta: SceneMeta) -> World:
     trigger = crossing_trigger_m(float(b.rng.uniform(25.0, 35.0)), to_ego_lane, variant.lane_width)
     b.crossing([s_cross, y0], heading, speed, trigger_m=trigger, cross_m=2 * variant.lane_width + 3.0, size=variant.crossing_size)
     b.traffic(("a", "b", 0), s_cross + 40.0, 500.0, spacing=(40.0, 60.0), speed=(9.0, 11.0), lane_change=False)
-    return b.build([RouteLeg(("a", "b", 1), start, start + 220.0)], 10.0, meta)
+    return b.build([RouteLeg(("a", "b", 1), start, start + 220.0)], 10.0, meta, config)
 
 
-def roundabout(seed: int, variant: Variant, meta: SceneMeta) -> World:
+def roundabout(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
     """Roundabout entry and exit with circulating traffic."""
     net, junction = networks.roundabout()
     # Entering and circulating vehicles meet on the ring's seams: let background pairs pass through
@@ -319,13 +319,13 @@ def roundabout(seed: int, variant: Variant, meta: SceneMeta) -> World:
         k += 1
     x_lane = (exit_node, exit_node + "s", 0)
     legs += [RouteLeg(x_lane, 0.0, net.get_lane(x_lane).length), RouteLeg((exit_node + "s", exits[exit_node], 0), 0.0, 40.0)]
-    return b.build(legs, 8.0, meta)
+    return b.build(legs, 8.0, meta, config)
 
 
 LONG_EVENTS = ("hard_brake", "cut_in", "obstacle_in_lane", "crossing_object", "signal", "slow_traffic")
 
 
-def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, spacing_m: float = 420.0) -> World:
+def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, spacing_m: float = 420.0, config: WorldConfig = WorldConfig()) -> World:
     """A long route (Longest6's role, DESIGN §3): one 3-lane road chaining ``events`` situations of
     different types, drawn from :data:`LONG_EVENTS` without immediate repeats, every ``spacing_m``."""
     length = 200.0 + events * spacing_m + 300.0
@@ -364,7 +364,7 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
             b.vehicle(("a", "b", ego_lane), at + 40.0, 8.0, target_speed=8.0, lane_change=False)
     legs.append(RouteLeg(("a", "b", ego_lane), s_leg, start + 200.0 + events * spacing_m + 100.0))
     b.traffic(("a", "b", 2), 0.0, length - 100.0, spacing=(60.0, 120.0), speed=(13.0, 18.0), lane_change=False)
-    return b.build(legs, 12.0, meta)
+    return b.build(legs, 12.0, meta, config)
 
 
 def _clear_spawn(b: SceneBuilder, s: float, lane: int, margin: float = 12.0) -> None:
@@ -378,7 +378,7 @@ def _clear_spawn(b: SceneBuilder, s: float, lane: int, margin: float = 12.0) -> 
 class ScenarioType:
     name: str
     ability: str
-    build: Callable[[int, Variant, SceneMeta], World]
+    build: Callable[..., World]  # (seed, variant, meta, config=WorldConfig()) -> World
     description: str
 
 
@@ -417,10 +417,7 @@ def build_scenario(scenario: str, seed: int, variant: str = "base", route_id: st
         raise UnknownName(f"unknown variant '{variant}'; valid: {', '.join(VARIANTS)}")
     t = types[scenario]
     meta = SceneMeta(scenario, variant, int(seed), t.ability, route_id or f"{scenario}-{variant}-{seed}")
-    world = t.build(int(seed), VARIANTS[variant], meta, **kwargs)
-    if config != WorldConfig():
-        world.config = config
-    return world
+    return t.build(int(seed), VARIANTS[variant], meta, config=config, **kwargs)
 
 
 EGO_LENGTH = EGO_PARAMS.length
