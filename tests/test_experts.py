@@ -251,6 +251,13 @@ def test_fov_alignment_ignores_an_actor_behind_the_ego():
     unseen = aligned.act(world)
     assert seen.info["emergency_stop"] and seen.info["actor_id"] == chaser.actor_id and seen.info["actor_visible"] is False
     assert not unseen.info["emergency_stop"] and unseen.info["actor_id"] == -1
+    # with a student that sees all around (its featurizer's field of view), so does the aligned expert
+    from rogctl.core.sim.fov import FieldOfView
+
+    all_round = RogExpert(fov=FieldOfView(fov_deg=359.0))
+    all_round.reset(world)
+    out = all_round.act(world)
+    assert out.info["emergency_stop"] and out.info["actor_id"] == chaser.actor_id and out.info["actor_visible"] is True
 
 
 def test_batched_candidate_evaluation_equals_a_per_candidate_loop():

@@ -179,7 +179,9 @@ class DaggerTask:
         from rogctl.core.policy.student import StudentDriver
 
         student = StudentDriver(self.model)
-        expert = make_driver(self.expert, **self.expert_options)
+        # the RoG-Expert plans with what the student sees: its featurizer's field of view
+        fov = {"fov": student.featurizer_config.fov} if self.expert == "rog" else {}
+        expert = make_driver(self.expert, **self.expert_options, **fov)
         world = build_route_world(spec, self.world)
         result = run_episode(world, student, expert, self.mode, self.run_id, self.trigger_config, student.featurizer_config, self.max_frames)
         events = [e.to_row(spec.route_id, self.run_id) for e in result.events]

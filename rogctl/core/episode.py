@@ -117,7 +117,7 @@ def run_episode(
         obs = student_out.info["obs"] if "obs" in student_out.info else featurize(world, featurizer)
         ttc = nuplan_ttc(world.ego_state, size, world.actors(), world.in_junction)
         actors = world.actors()
-        visible_ids = frozenset(actors.ids[in_fov(world.ego_state[:3], actors.boxes)].tolist()) if len(actors) else frozenset()
+        visible_ids = frozenset(actors.ids[in_fov(world.ego_state[:3], actors.boxes, featurizer.fov)].tolist()) if len(actors) else frozenset()
         info = expert_out.info
         annotation = frame_hook(world, expert_out) if frame_hook is not None else {}
         # 3.–4. triggers before the step (student frames only)

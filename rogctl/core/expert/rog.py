@@ -46,7 +46,7 @@ from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, path_frame, 
 from rogctl.core.geometry import Box, arc_length, as_complex, path_headings, point_along, segment_at
 from rogctl.core.kinematics import State
 from rogctl.core.rollout import ActorRollout, EgoRollout, collision_table, rollout_from_states, rollout_to_collision
-from rogctl.core.sim.fov import in_fov
+from rogctl.core.sim.fov import FOV, FieldOfView, in_fov
 from rogctl.core.sim.lanes import lane_coordinates
 from rogctl.core.sim.route import ROUTE_SPACING_M, cosine_ease
 from rogctl.core.ttc import rttc_from_frame
@@ -206,11 +206,13 @@ class RogExpert(PDMLiteExpert):
         config: PDMLiteConfig = PDMLiteConfig(),
         rog_config: RogConfig = RogConfig(),
         controller: DrivingController | None = None,
+        fov: FieldOfView = FOV,
     ):
         super().__init__(config, controller)
         self.expansion = expansion
         self.fov_alignment = fov_alignment
         self.rog_config = rog_config
+        self.fov = fov  # the student's field of view (its featurizer's, in a DAgger run)
 
     def reset(self, world) -> None:
         super().reset(world)
@@ -219,7 +221,7 @@ class RogExpert(PDMLiteExpert):
     def act(self, world) -> DriverOutput:
         ego = world.ego_state
         all_actors = world.actors()
-        mask = in_fov(ego[:3], all_actors.boxes) if self.fov_alignment else None
+        mask = in_fov(ego[:3], all_actors.boxes, self.fov) if self.fov_alignment else None
         # A replanned path is held until its shifted segment is passed (RogConfig.hold_replan), so the
         # manoeuvre is not abandoned when the ego slows below the emergency speed or the actor leaves
         # the field of view; a new emergency stop on it replans from the route again.
@@ -248,7 +250,7 @@ class RogExpert(PDMLiteExpert):
         visible = None
         if actor_id >= 0:
             row = np.flatnonzero(all_actors.ids == actor_id)
-            visible = bool(in_fov(ego[:3], all_actors.boxes[row])[0]) if len(row) else False
+            visible = bool(in_fov(ego[:3], all_actors.boxes[row], self.fov)[0]) if len(row) else False
         info.update(
             rttc=replan.rttc if replan is not None else float("inf"),
             replan_success=replan.success if replan is not None else None,
