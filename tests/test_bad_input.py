@@ -69,6 +69,9 @@ def make_inputs(d: Path) -> Path:
     write_samples(d / "samples.parquet")
     write_samples(d / "empty.parquet", n=0)
     write_samples(d / "nan.parquet", nan_obs=True)
+    nan_speed = samples_columns(32)
+    nan_speed["ego_speed"][5] = np.nan
+    write_table(d / "nan_speed.parquet", nan_speed, "samples", build_provenance(["test"], extra=featurizer_metadata(FeaturizerConfig())))
     write_samples(d / "other_featurizer.parquet", config=OTHER_FEATURIZER)
     (d / "garbage.parquet").write_bytes(np.random.default_rng(1).bytes(2048))
     pq.write_table(pa.table({"x": [1, 2, 3]}), d / "plain.parquet")  # Parquet, but no rogctl metadata
@@ -218,6 +221,7 @@ CASES = {
     "filter/no-rogctl-metadata": ([*FILTER, "{in}/plain.parquet"], "no 'rogctl.schema' metadata"),
     "filter/empty": ([*FILTER, "{in}/empty.parquet"], "no samples to filter"),
     "filter/nan-features": ([*FILTER, "{in}/nan.parquet"], "NaN/inf features"),
+    "filter/nan-ego-speed": ([*FILTER, "{in}/nan_speed.parquet"], "1 of 32 samples have a NaN/inf ego_speed"),
     "filter/mixed-featurizers": ([*FILTER, "{in}/samples.parquet", "{in}/other_featurizer.parquet"], "inputs must match"),
     # mix
     "mix/missing-post": ([*MIX, "{in}/absent.parquet", "--post-only"], "no such file"),

@@ -8,6 +8,10 @@ import typer
 
 from rogctl.commands._common import UserError, command_line, console, refuse_nonfinite_features, refuse_overwrite, titled_table
 
+#: The speeds the stuck rules average over an event: one NaN would make its mean NaN, and the event
+#: would never count as stuck (NaN < x is false), without a word.
+RULE_SPEEDS = ("ego_speed",)
+
 
 def filter_cmd(
     inputs: list[Path] = typer.Argument(..., help="samples Parquet files from `rogctl collect --trigger ...`."),
@@ -24,6 +28,7 @@ def filter_cmd(
     if df.height == 0:
         raise UserError(f"{', '.join(map(str, inputs))}: no samples to filter")
     refuse_nonfinite_features(df, ", ".join(map(str, inputs)))
+    refuse_nonfinite_speeds(df, ", ".join(map(str, inputs)))
     kept, report = apply_filters(df, observability=not no_observability_filter)
     table = titled_table(f"filter: {report.rows_in} samples in")
     table.add_column("rule (in order)")
@@ -40,6 +45,15 @@ def filter_cmd(
     console.print(comp)
     write_samples(out, kept, featurizer, command_line(), list(inputs), {"filter": {"observability": not no_observability_filter, "removed": report.removed}})
     console.print(f"wrote {out}")
+
+
+def refuse_nonfinite_speeds(df, source: str) -> None:
+    """Refuse samples with a NaN/inf ego speed (:data:`RULE_SPEEDS`), counted, before the rules run."""
+    import polars as pl
+
+    bad = df.select(sum(~pl.col(c).is_finite().fill_null(False) for c in RULE_SPEEDS) > 0).to_series().sum()
+    if bad:
+        raise UserError(f"{source}: {bad} of {df.height} samples have a NaN/inf ego_speed, which the stuck rules average; fix the collection that wrote them")
 
 
 def register(app: typer.Typer) -> None:
