@@ -128,14 +128,6 @@ def obb_apart(dx, dy, ca, sa, al, aw, cb, sb, bl, bw) -> np.ndarray:
     return apart
 
 
-def inflate_boxes(boxes: np.ndarray, length_factor, width_factor) -> np.ndarray:
-    """Scale box length and width by (broadcastable) factors, keeping centre and yaw."""
-    out = np.array(boxes, dtype=np.float64, copy=True)
-    out[..., Box.LENGTH] = out[..., Box.LENGTH] * length_factor
-    out[..., Box.WIDTH] = out[..., Box.WIDTH] * width_factor
-    return out
-
-
 # ----------------------------------------------------------------------------------------------- frames
 
 

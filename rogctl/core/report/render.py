@@ -54,9 +54,6 @@ class ReportTable:
     tabulars: list[Tabular]
     notes: list[str] = field(default_factory=list)
 
-    def data_rows(self) -> int:
-        return sum(1 for t in self.tabulars for r in t.rows if not isinstance(r, Section))
-
 
 # ------------------------------------------------------------------------------------------------------
 # cells

@@ -82,7 +82,6 @@ COLLISIONS = ("collision_vehicle", "collision_static", "collision_pedestrian")
 #: Bench2Drive's ability order (Tab. 8); abilities not listed follow alphabetically.
 ABILITY_ORDER = ("Merging", "Overtaking", "Emergency Brake", "Give Way", "Traffic Sign")
 OOD_CLASS_ORDER = ("behaviour", "visual-lateral", "visual-longitudinal", "robustness")
-OOD_SPLITS = (("base", "Base"), ("generalization", "Generalization"))
 #: Ablation flags (trajectory-and-speed expansion, solvability-aware run, FoV alignment, takeover data)
 #: of Tab. 3, per driver.
 ABLATION_FLAGS = {

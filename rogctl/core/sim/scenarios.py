@@ -13,7 +13,6 @@ from typing import Callable
 
 import numpy as np
 
-from rogctl.core.kinematics import EGO_PARAMS
 from rogctl.core.sim import networks
 from rogctl.core.sim.actors import Behaviour, CrossingObject, NpcVehicle, StaticObject
 from rogctl.core.sim.road import FastRoad
@@ -419,5 +418,3 @@ def build_scenario(scenario: str, seed: int, variant: str = "base", route_id: st
     meta = SceneMeta(scenario, variant, int(seed), t.ability, route_id or f"{scenario}-{variant}-{seed}")
     return t.build(int(seed), VARIANTS[variant], meta, config=config, **kwargs)
 
-
-EGO_LENGTH = EGO_PARAMS.length
