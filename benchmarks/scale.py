@@ -54,6 +54,8 @@ import pyarrow.parquet as pq
 
 from rogctl.core.dataset import read_provenance
 from rogctl.core.parallel import start_local_ray
+from rogctl.core.report.artifacts import DRIVERS
+from rogctl.core.report.cost import CORES
 from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
 from rogctl.profiles import load_profile
 
@@ -61,12 +63,11 @@ DRIVER = "pdm_lite"
 BENCHMARK = "id"
 TARGET_SPEEDUP = 1.8  # 1 → 2 local workers
 TARGET_RAY_RATIO = 0.85  # Ray routes/s ≥ 85 % of the local pool's
-CORES = (2, 32, 256)
 ROUNDS = 2  # each configuration runs this many times; the fastest run counts
-#: Route-runs of the study per benchmark (Makefile ``study``): train = expert collection + diagnose
-#: (dagger routes) + 7 DAgger runs (RoG infraction & solvability, −expansion ×2, −FoV ×2, PDM-Lite
-#: infraction); id/long/ood = 9 evaluated drivers (pdm_lite, rog and 7 students).
-STUDY_RUNS = {"train": {"collect_expert": 1, "diagnose": 1, "collect_dagger": 7}, "id": 9, "long": 9, "ood": 9}
+#: Route-runs of the study per benchmark (Makefile ``study``; tests/test_makefile.py checks them against
+#: its dry run): train = expert collection + diagnose (dagger routes) + 7 DAgger runs (RoG infraction &
+#: solvability, −expansion ×2, −FoV ×2, PDM-Lite infraction); id/long/ood = every evaluated driver.
+STUDY_RUNS = {"train": {"collect_expert": 1, "diagnose": 1, "collect_dagger": 7}, **{bench: len(DRIVERS) for bench in ("id", "long", "ood")}}
 
 
 def _data_bytes(path: Path) -> bytes:

@@ -47,3 +47,24 @@ def test_only_the_fov_ablation_and_the_pdm_lite_baseline_skip_the_observability_
     filters = {re.search(r"--out (\S+)", line).group(1): line for line in dry_run.splitlines() if "rogctl filter " in line}
     without = {Path(out).parent.name for out, line in filters.items() if "--no-observability-filter" in line}
     assert len(filters) == 5 and without == {"abl_no_fov", "pdm_dagger"}, filters
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
+def test_the_scale_benchmarks_study_run_counts_are_the_makefiles(tmp_path):
+    """benchmarks/scale.py estimates the paper study from its route-runs per stage: the same as make runs."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("scale_benchmark", ROOT / "benchmarks" / "scale.py")
+    scale = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(scale)
+    dry_run = subprocess.run(
+        ["make", "--no-print-directory", "-n", "-C", str(ROOT), "study", "PROFILE=quick", f"D={tmp_path}"],
+        capture_output=True, text=True, check=True,
+    ).stdout.splitlines()
+    count = lambda pattern: sum(1 for line in dry_run if re.search(pattern, line))  # noqa: E731
+    runs = scale.STUDY_RUNS
+    assert count(r"rogctl collect --trigger ") == runs["train"]["collect_dagger"]
+    assert count(r"rogctl collect --driver expert ") == runs["train"]["collect_expert"]
+    assert count(r"rogctl diagnose ") == runs["train"]["diagnose"]
+    for bench in ("id", "long", "ood"):
+        assert count(rf"rogctl evaluate .*--benchmark {bench} ") == runs[bench]

@@ -343,8 +343,23 @@ def _as_1d(values, name: str = "values") -> np.ndarray:
     return v
 
 
+def resample_means(values: np.ndarray, rng: np.random.Generator, n_boot: int) -> np.ndarray:
+    """Bootstrap means of ``values`` (N,) or (N, K) with N ≥ 1 (rows resampled jointly): (n_boot,) or
+    (n_boot, K); all resamples drawn in one call. The one resampling of every bootstrap here."""
+    idx = rng.integers(0, values.shape[0], size=(n_boot, values.shape[0]))  # (n_boot, N) route indices
+    return values[idx].mean(axis=1)
+
+
+def percentile_interval(point: float, boots: np.ndarray, level: float) -> tuple[float, float]:
+    """The percentile interval ``(lo, hi)`` of bootstrap statistics ``boots`` (finite) at ``level``,
+    clamped so that float noise never puts the point estimate outside its own interval."""
+    alpha = (1.0 - level) / 2.0
+    lo, hi = np.quantile(boots, [alpha, 1.0 - alpha])
+    return float(min(lo, point)), float(max(hi, point))
+
+
 def _percentile_ci(values: np.ndarray, n_boot: int, level: float, seed: int) -> tuple[float, float, float]:
-    """Percentile bootstrap of the mean of a finite (N,) array; all resamples drawn in one call."""
+    """Percentile bootstrap of the mean of a finite (N,) array."""
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1), got {level}")
     n = values.shape[0]
@@ -353,13 +368,7 @@ def _percentile_ci(values: np.ndarray, n_boot: int, level: float, seed: int) -> 
     mean = float(values.mean())
     if n == 1:
         return mean, mean, mean
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, n, size=(n_boot, n))  # (n_boot, N) route indices
-    boot_means = values[idx].mean(axis=1)  # (n_boot,)
-    alpha = (1.0 - level) / 2.0
-    lo, hi = np.quantile(boot_means, [alpha, 1.0 - alpha])
-    # Clamp so that float noise never puts the point estimate outside its own interval.
-    return mean, float(min(lo, mean)), float(max(hi, mean))
+    return mean, *percentile_interval(mean, resample_means(values, np.random.default_rng(seed), n_boot), level)
 
 
 def bootstrap_ci(

@@ -101,11 +101,7 @@ def boot_means(values: np.ndarray, rng: np.random.Generator, n_boot: int = N_BOO
     squeeze = v.ndim == 1
     v = v.reshape(v.shape[0], -1)
     v = v[np.isfinite(v).all(axis=1)]
-    if v.shape[0] == 0:
-        out = np.full((n_boot, v.shape[1]), np.nan)
-    else:
-        idx = rng.integers(0, v.shape[0], size=(n_boot, v.shape[0]))  # (B, N)
-        out = v[idx].mean(axis=1)  # (B, K)
+    out = np.full((n_boot, v.shape[1]), np.nan) if v.shape[0] == 0 else metrics.resample_means(v, rng, n_boot)  # (B, K)
     return out[:, 0] if squeeze else out
 
 
@@ -125,9 +121,7 @@ def from_boot(point: float, boots: np.ndarray, n: int) -> Estimate:
     b = boots[np.isfinite(boots)]
     if b.size == 0:
         return Estimate(float(point), float(point), float(point), n)
-    alpha = (1.0 - LEVEL) / 2.0
-    lo, hi = np.quantile(b, [alpha, 1.0 - alpha])
-    return Estimate(float(point), float(min(lo, point)), float(max(hi, point)), n)
+    return Estimate(float(point), *metrics.percentile_interval(float(point), b, LEVEL), n)
 
 
 def harmonic_mean(a, b):
