@@ -94,6 +94,8 @@ def make_inputs(d: Path) -> Path:
     (d / "tampered.pt").write_bytes(bytes(raw))
     (d / "truncated.pt").write_bytes(bytes(raw[: len(raw) // 2]))
     (d / "garbage.pt").write_bytes(np.random.default_rng(2).bytes(4096))
+    (d / "text.pt").write_text("hello\n")  # torch's legacy reader: KeyError
+    (d / "three_bytes.pt").write_bytes(b"abc")  # … IndexError
     (d / "bad.toml").write_text("name = [unclosed\n")
     (d / "incomplete.toml").write_text('name = "incomplete"\n')
     (d / "folder.pt").mkdir()
@@ -134,6 +136,9 @@ CASES = {
     # evaluate
     "evaluate/missing-checkpoint": ([*EVAL, "--driver", "{in}/absent.pt"], "no such checkpoint file"),
     "evaluate/not-a-checkpoint": ([*EVAL, "--driver", "{in}/garbage.pt"], "not a torch checkpoint"),
+    "evaluate/text-as-checkpoint": ([*EVAL, "--driver", "{in}/text.pt"], "not a torch checkpoint"),
+    "diagnose/three-bytes-as-checkpoint": ([*DIAGNOSE, "{in}/three_bytes.pt"], "not a torch checkpoint"),
+    "finetune/text-as-init": ([*FINETUNE, "{in}/samples.parquet", "--init", "{in}/text.pt"], "not a torch checkpoint"),
     "evaluate/pickled-checkpoint": ([*EVAL, "--driver", "{in}/pickle.pt"], "refused: the file holds pickled objects"),
     "evaluate/tampered-checkpoint": ([*EVAL, "--driver", "{in}/tampered.pt"], "corrupted"),
     "evaluate/truncated-checkpoint": ([*EVAL, "--driver", "{in}/truncated.pt"], "corrupted"),

@@ -13,7 +13,6 @@ import json
 import os
 import pickle
 import re
-import zipfile
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -101,8 +100,9 @@ def read_header(path: os.PathLike | str) -> tuple[dict[str, Any], dict[str, torc
         if "global" in reason.lower():  # a class or function the file wants to build
             raise CheckpointError(path, f"refused: the file holds pickled objects that weights_only loading does not allow ({reason})") from None
         raise CheckpointError(path, f"not a torch checkpoint or corrupted ({reason})") from None
-    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile, UnicodeDecodeError, AttributeError, ImportError) as err:
-        raise CheckpointError(path, f"not a torch checkpoint or corrupted ({_first_line(err)})") from None
+    except Exception as err:  # noqa: BLE001 — arbitrary bytes reach torch's legacy reader, which fails in any way
+        # (KeyError on a text file, IndexError on 3 bytes, …): all of them mean the same to the user
+        raise CheckpointError(path, f"not a torch checkpoint or corrupted ({type(err).__name__}: {_first_line(err)})") from None
     if not isinstance(payload, dict) or "header" not in payload or "state_dict" not in payload:
         raise CheckpointError(path, "not a rogctl checkpoint: expected a dict with 'header' and 'state_dict'")
     raw = payload["header"]
