@@ -89,12 +89,15 @@ def refuse_nonfinite_features(df, source: str) -> None:
         raise UserError(f"{source}: {bad} of {df.height} samples have NaN/inf features or labels; fix the collection that wrote them")
 
 
-def refuse_overwrite(path: Path, force: bool, option: str = "--out") -> None:
+def refuse_overwrite(path: Path, force: bool, option: str = "--out", suffix: str | None = None) -> None:
     """Nothing a user produced is silently overwritten: an existing output needs ``--force``. And an
     output that cannot be written is refused now, not after the stage's work: its nearest existing
-    folder must be a folder this process can create a file in (tried with a temporary file)."""
+    folder must be a folder this process can create a file in (tried with a temporary file). With
+    ``suffix`` (``.parquet``), a path of another kind is refused too (a Parquet file named ``x.csv``)."""
     import tempfile
 
+    if suffix is not None and path.suffix != suffix:
+        raise UserError(f"{option} {path}: expected a {suffix} file")
     if path.is_dir():
         raise UserError(f"{option} {path}: is a folder; expected a file path")
     if path.exists() and not force:

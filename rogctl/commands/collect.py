@@ -17,8 +17,8 @@ def collect(
     expert: str = typer.Option(None, "--expert", help="pdm_lite or rog (default: pdm_lite with --driver expert, rog with --trigger)."),
     no_expansion: bool = typer.Option(False, "--no-expansion", help="RoG expert without solution-space expansion (ablation)."),
     no_fov_alignment: bool = typer.Option(False, "--no-fov-alignment", help="RoG expert with privileged perception (ablation)."),
-    pre_window: int = typer.Option(40, "--pre-window", min=0, max=400, help="Pre-takeover student frames kept (infraction trigger)."),
-    post_window: int = typer.Option(40, "--post-window", min=1, max=400, help="Post-takeover expert frames kept."),
+    pre_window: int = typer.Option(None, "--pre-window", min=0, max=400, help="Pre-takeover student frames kept (infraction trigger; default 40)."),
+    post_window: int = typer.Option(None, "--post-window", min=1, max=400, help="Post-takeover expert frames kept (default 40)."),
     profile: str = ProfileOption,
     benchmark: str = typer.Option("train", "--benchmark", help="Routes to collect on (the train benchmark)."),
     every: int = typer.Option(None, "--every", min=1, help="Keep every k-th frame (default: the profile's pretrain_every)."),
@@ -49,6 +49,13 @@ def collect(
         raise UserError("--trigger needs --model MODEL.pt (the student that drives)")
     if trigger is not None and not model.is_file():
         raise UserError(f"--model {model}: no such checkpoint file")
+    # options of the other kind of run would be silently ignored: refuse them
+    if driver is not None:
+        given = [name for name, value in (("--model", model), ("--pre-window", pre_window), ("--post-window", post_window)) if value is not None]
+        if given:
+            raise UserError(f"{', '.join(given)} apply to a DAgger run (--trigger) only, not to --driver expert")
+    elif every is not None:
+        raise UserError("--every applies to --driver expert only; a DAgger run keeps its takeover windows' frames")
     expert = expert or ("pdm_lite" if driver else "rog")
     if (no_expansion or no_fov_alignment) and expert != "rog":
         raise UserError("--no-expansion / --no-fov-alignment apply to --expert rog only")
@@ -61,7 +68,7 @@ def collect(
         raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
     check_backend(backend, address)
     prof = load_profile_or_fail(profile)
-    refuse_overwrite(out, force)
+    refuse_overwrite(out, force, suffix=".parquet")
     if force:
         ShardStore(out).remove()
     common = dict(
@@ -78,7 +85,7 @@ def collect(
         from rogctl.core.triggers import TriggerConfig
 
         load_checkpoint(model)  # refuse a bad checkpoint before any work
-        cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(pre_window=pre_window, post_window=post_window), **common)
+        cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(pre_window=40 if pre_window is None else pre_window, post_window=post_window or 40), **common)
         run, label = run_collect_dagger, f"{trigger} takeovers, {model.stem} + {expert}"
     total = len(benchmark_routes(benchmark, prof) if trigger is None else dagger_routes(benchmark, prof))
     with route_progress("collect", label, total, out, "samples") as on_route:

@@ -44,7 +44,7 @@ def diagnose(
     load_checkpoint(model)
     check_backend(backend, address)
     prof = load_profile_or_fail(profile)
-    refuse_overwrite(out, force)
+    refuse_overwrite(out, force, suffix=".parquet")
     if force:
         ShardStore(out).remove()
     cfg = DiagnoseConfig(out=out, profile=prof, model=model, windows=windows, post_window=post_window, benchmark=benchmark,

@@ -48,7 +48,7 @@ def evaluate(
         load_checkpoint(Path(driver))  # the student loads lazily in the workers: check the file here
     check_backend(backend, address)
     out = out or Path("data/eval") / f"{driver_name(driver)}_{benchmark}.parquet"
-    refuse_overwrite(out, force)
+    refuse_overwrite(out, force, suffix=".parquet")
     if force:
         from rogctl.core.dataset import ShardStore
 

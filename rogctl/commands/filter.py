@@ -23,7 +23,7 @@ def filter_cmd(
     from rogctl.core.filters import apply_filters
     from rogctl.core.samples_io import read_samples, write_samples
 
-    refuse_overwrite(out, force)
+    refuse_overwrite(out, force, suffix=".parquet")
     df, featurizer = read_samples(inputs)
     if df.height == 0:
         raise UserError(f"{', '.join(map(str, inputs))}: no samples to filter")

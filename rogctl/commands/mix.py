@@ -32,7 +32,7 @@ def mix_cmd(
     bad = sorted(set(phase or []) - {"pre", "post"})
     if bad:
         raise UserError(f"--phase {bad[0]}: expected pre or post")
-    refuse_overwrite(out, force)
+    refuse_overwrite(out, force, suffix=".parquet")
     post_df, featurizer = read_samples([post])
     refuse_nonfinite_features(post_df, str(post))
     inputs = [post]
