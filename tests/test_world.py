@@ -248,6 +248,17 @@ def test_gymnasium_wrapper_follows_the_api():
     assert env.render().shape[2] == 3
 
 
+def test_gymnasium_wrapper_refuses_a_bad_variant_at_once_and_a_step_before_reset():
+    from gymnasium.error import ResetNeeded
+
+    from rogctl.core.sim import RogEnv
+
+    with pytest.raises(ValueError, match="unknown variant 'weird'"):
+        RogEnv("cut_in", "weird")
+    with pytest.raises(ResetNeeded, match="call reset"):
+        RogEnv("cut_in").step(np.zeros(3, np.float32))
+
+
 # --- the background vehicles' float implementations equal highway-env's originals ---------------------
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402

@@ -11,18 +11,25 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from rogctl.core.metrics import PenaltyFactors
 from rogctl.core.policy.featurizer import FeaturizerConfig, featurize, obs_dim
-from rogctl.core.sim.scenarios import SCENARIO_TYPES, build_scenario
+from rogctl.core.sim.scenarios import SCENARIO_TYPES, VARIANTS, build_scenario
 
 
 class RogEnv(gym.Env):
+    """One scenario type (``scenario``, ``variant``) as a gymnasium environment: every ``reset`` builds
+    a new scene of it (seeded by ``reset(seed=...)``, else drawn from the env's generator); an episode
+    is one route, at most ``max_frames`` frames of 0.05 s. See the module docstring for the spaces."""
+
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(self, scenario: str = "highway_dense", variant: str = "base", max_frames: int = 2400, featurizer: FeaturizerConfig = FeaturizerConfig(), render_mode: str | None = None):
         if scenario not in SCENARIO_TYPES:
             raise ValueError(f"unknown scenario '{scenario}'; valid: {', '.join(SCENARIO_TYPES)}")
+        if variant not in VARIANTS:
+            raise ValueError(f"unknown variant '{variant}'; valid: {', '.join(VARIANTS)}")
         self.scenario, self.variant, self.max_frames, self.featurizer = scenario, variant, max_frames, featurizer
         self.render_mode = render_mode
         self.action_space = gym.spaces.Box(np.array([0.0, 0.0, -1.0], np.float32), np.array([1.0, 1.0, 1.0], np.float32))
@@ -37,8 +44,13 @@ class RogEnv(gym.Env):
         self._progress = self.world.progress_s
         return featurize(self.world, self.featurizer), {"seed": scene_seed, "route_id": self.world.meta.route_id}
 
+    def _scene(self):
+        if self.world is None:
+            raise ResetNeeded("call reset() before step() or render()")
+        return self.world
+
     def step(self, action):
-        w = self.world
+        w = self._scene()
         events = w.step(np.clip(np.asarray(action, np.float64), self.action_space.low, self.action_space.high))
         reward = (w.progress_s - self._progress) / 10.0 - sum(self._penalty.get(e.type, 0.0) for e in events)
         self._progress = w.progress_s
@@ -51,7 +63,7 @@ class RogEnv(gym.Env):
         from rogctl.core.sim.render import draw_scene
 
         fig, ax = plt.subplots(figsize=(8, 5), dpi=80)
-        draw_scene(ax, self.world)
+        draw_scene(ax, self._scene())
         fig.canvas.draw()
         image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
         plt.close(fig)
