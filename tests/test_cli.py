@@ -39,6 +39,19 @@ def test_scenarios_benchmark_lists_routes(capsys):
     assert out.count("long_route") >= 2
     lengths = [int(tok) for tok in out.split() if tok.isdigit() and int(tok) > 1000 and int(tok) < 10000]
     assert lengths, out
+    assert "length [m]" in out  # the unit, not eaten as rich markup
+
+
+def test_scenarios_prints_every_route_id_whole_in_80_columns(capsys, monkeypatch):
+    """The route id is what a user copies (report --event, a shard's name): never cut or wrapped."""
+    from rogctl.core.sim.benchmarks import benchmark_routes
+    from rogctl.profiles import load_profile
+
+    monkeypatch.setenv("COLUMNS", "80")
+    code, out, _ = run(["scenarios", "--benchmark", "ood", "--profile", "quick"], capsys)
+    assert code == 0
+    for spec in benchmark_routes("ood", load_profile("quick")):
+        assert spec.route_id in out
 
 
 def test_render_writes_a_picture(tmp_path, capsys):

@@ -40,11 +40,14 @@ def scenarios(
         raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
     routes = benchmark_routes(benchmark, prof)
     table = titled_table(f"{benchmark} benchmark, profile {prof['name']}: {len(routes)} routes")
-    for col in ("id", "type", "variant", "seed", "length [m]", "ability"):
-        table.add_column(col, justify="right" if col in ("seed", "length [m]") else "left")
+    # The id is what a user copies (--event, a shard's name): never cut or wrapped. It names the type,
+    # the variant and the seed already (benchmark/[split/]type/[variant/]seed), so they get no columns.
+    table.add_column("route id", no_wrap=True)
+    table.add_column("length \\[m]", justify="right")
+    table.add_column("ability")
     for spec in routes:
         world = build_route_world(spec)
-        table.add_row(spec.route_id, spec.scenario, spec.variant, str(spec.seed), f"{world.route.length_m:.0f}", spec.ability)
+        table.add_row(spec.route_id, f"{world.route.length_m:.0f}", spec.ability)
     console.print(table)
 
 
