@@ -157,6 +157,7 @@ CASES = {
                                       "benchmarks.id.types = ['cut-in']: expected a list of scenario types"),
     "collect/profile-every-0": (["collect", "--profile", "{in}/every0.toml", "--out", "{out}/c.parquet", "--driver", "expert"],
                                 "collect.pretrain_every = 0: expected an integer at least 1"),
+    "evaluate/ray-address-unreachable": ([*EVAL, "--driver", "pdm_lite", "--backend", "ray", "--address", "127.0.0.1:1"], "cannot reach the Ray cluster at 127.0.0.1:1"),
     "evaluate/out-not-parquet": ([*EVAL[:3], "--driver", "pdm_lite", "--out", "{out}/e.csv"], "e.csv: expected a .parquet file"),
     "collect/expert-with-pre-window": (["collect", "--profile", TINY, "--driver", "expert", "--pre-window", "10", "--out", "{out}/c.parquet"],
                                        "--pre-window apply to a DAgger run (--trigger) only"),

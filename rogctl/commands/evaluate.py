@@ -93,7 +93,10 @@ def _print_summary(name: str, benchmark: str, s: dict, out: Path) -> None:
     for key, label in (("ds", "Driving score"), ("sr", "Success rate"), ("rc", "Route completion")):
         table.add_row(label, f"{s[key + '_mean']:.1f}", f"[{s[key + '_lo']:.1f}, {s[key + '_hi']:.1f}]")
     console.print(table)
-    console.print(f"wrote {out}")
+    from rogctl.core.dataset import sibling_path
+
+    siblings = ", ".join(sibling_path(out, name).name for name in ("events", "frames"))
+    console.print(f"wrote {out} (routes) with {siblings} beside it (infraction events, per-frame TTC)")
 
 
 def register(app: typer.Typer) -> None:

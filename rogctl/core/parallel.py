@@ -85,8 +85,8 @@ def _import_ray():
 
 
 def check_backend(backend: str, address: str | None = None, workers: int = 1) -> None:
-    """Refuse an unknown backend, ``address`` without Ray, Ray not installed, or ``workers < 1``
-    (BackendError), before any work is done."""
+    """Refuse an unknown backend, ``address`` without Ray, Ray not installed, ``workers < 1`` or an
+    address nothing listens on (BackendError), before any work is done (or any shard folder made)."""
     if backend not in BACKENDS:
         raise BackendError(f"unknown backend '{backend}'; valid: {', '.join(BACKENDS)}")
     if address and backend != "ray":
@@ -95,6 +95,8 @@ def check_backend(backend: str, address: str | None = None, workers: int = 1) ->
         raise BackendError(f"--workers {workers}: expected at least 1")
     if backend == "ray":
         _import_ray()
+        if address:
+            _check_reachable(address)
 
 
 def uses_pool(backend: str, workers: int, items: int = 2) -> bool:
