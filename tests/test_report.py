@@ -182,6 +182,24 @@ TABLES = ("main", "ood", "ablation", "failures", "diagnose", "data", "abilities"
 # ------------------------------------------------------------------------------------------------------
 # outputs
 # ------------------------------------------------------------------------------------------------------
+def test_an_event_both_runs_have_is_named_with_its_run(tmp_path):
+    """Both runs number their events per route from 0: ROUTE:EVENT may name two takeovers."""
+    from rogctl.core.report.figures import resolve_event
+
+    write_table(tmp_path / "collect_solvability.takeovers.parquet", [_takeover(0, "replan_success"), _takeover(1, "restart")], "takeovers", PROV)
+    write_table(tmp_path / "collect_infraction.takeovers.parquet", [_takeover(0, "collision_vehicle")], "takeovers", PROV)
+    art = Artifacts(tmp_path)
+    with pytest.raises(UnknownEvent, match="in both runs; name one: solvability:train/cut_in/1:0, infraction:train/cut_in/1:0"):
+        resolve_event(art, "train/cut_in/1:0")
+    assert resolve_event(art, "infraction:train/cut_in/1:0").row["outcome"] == "collision_vehicle"
+    assert resolve_event(art, "solvability:train/cut_in/1:0").row["outcome"] == "replan_success"
+    assert resolve_event(art, "train/cut_in/1:1").run == "solvability"  # one run alone has it
+    with pytest.raises(UnknownEvent) as refused:
+        resolve_event(art, "infraction:train/cut_in/1:1")
+    valid = str(refused.value).split("valid: ")[1].split(", ")
+    assert len(valid) == len(set(valid)) and "infraction:train/cut_in/1:0" in valid
+
+
 @pytest.mark.e2e
 def test_report_writes_every_table_figure_and_readme(reports):
     for name in TABLES:

@@ -13,7 +13,7 @@ def report(
     tables: bool = typer.Option(False, "--tables", help="Write every table (reports/tables/NAME.md and .tex) and the claims."),
     figures: bool = typer.Option(False, "--figures", help="Write the figures: ttc_shift, scores, training and replan_N (the solvability run's first takeover whose replanning succeeded, else its first)."),
     table: list[str] = typer.Option(None, "--table", help="Only this table (repeatable): main, ood, ablation, failures, diagnose, data, abilities, ood_scenarios, cost, claims. Its inputs must exist."),
-    event: str = typer.Option(None, "--event", help="Draw a replanning event: ROUTE_ID:EVENT_ID, or an integer index into the solvability run's takeovers table."),
+    event: str = typer.Option(None, "--event", help="Draw a replanning event: [RUN:]ROUTE_ID:EVENT_ID (RUN solvability or infraction; needed where both runs have that event), or an integer index into the solvability run's takeovers table."),
     data: Path = typer.Option(Path("data"), "--data", help="Directory of the artifacts."),
     out: Path = typer.Option(Path("reports"), "--out", help="Directory of the reports."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the bootstrap CIs."),

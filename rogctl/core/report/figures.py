@@ -200,8 +200,9 @@ class TakeoverRef:
 
 
 def resolve_event(art: Artifacts, ident: str) -> TakeoverRef:
-    """``ident``: an integer index into the solvability run's takeovers table, or
-    ``ROUTE_ID:EVENT_ID`` (looked up in the solvability run, then in the infraction run)."""
+    """``ident``: an integer index into the solvability run's takeovers table, ``RUN:ROUTE_ID:EVENT_ID``
+    (RUN ``solvability`` or ``infraction``), or ``ROUTE_ID:EVENT_ID`` where one run alone has that
+    event (both runs number their events per route from 0, so the same pair often names two)."""
     tables = {run: art.takeovers(run) for run in ("solvability", "infraction")}
     if all(t is None for t in tables.values()):
         rel = collect_path("solvability", "takeovers")
@@ -212,20 +213,26 @@ def resolve_event(art: Artifacts, ident: str) -> TakeoverRef:
         if solv is not None and int(ident) < solv.height:
             return TakeoverRef("solvability", solv.row(int(ident), named=True))
     else:
-        route, sep, event = ident.rpartition(":")
+        head, sep, event = ident.rpartition(":")
+        run, _, route = head.partition(":") if head.split(":", 1)[0] in tables else ("", "", head)
         if sep and event.lstrip("-").isdigit():
-            for run, table in tables.items():
-                if table is None:
+            hits = []
+            for name, table in tables.items():
+                if table is None or run not in ("", name):
                     continue
                 hit = table.filter((pl.col("route_id") == route) & (pl.col("event_id") == int(event)))
                 if hit.height:
-                    return TakeoverRef(run, hit.row(0, named=True))
+                    hits.append(TakeoverRef(name, hit.row(0, named=True)))
+            if len(hits) == 1:
+                return hits[0]
+            if len(hits) > 1:
+                raise UnknownEvent(f"event '{ident}' is in both runs; name one: {', '.join(f'{h.run}:{ident}' for h in hits)}")
     examples = []
     if solv is not None and solv.height:
         examples.append(f"0 … {solv.height - 1} (index into the solvability takeovers)")
-    for table in tables.values():
+    for name, table in tables.items():
         if table is not None:
-            examples += [f"{r}:{e}" for r, e in table.select("route_id", "event_id").head(3).iter_rows()]
+            examples += [f"{name}:{r}:{e}" for r, e in table.select("route_id", "event_id").unique(maintain_order=True).head(3).iter_rows()]
     raise UnknownEvent(f"unknown event '{ident}'; valid: {', '.join(examples) or 'none (no takeovers were collected)'}")
 
 
