@@ -182,6 +182,29 @@ TABLES = ("main", "ood", "ablation", "failures", "diagnose", "data", "abilities"
 # ------------------------------------------------------------------------------------------------------
 # outputs
 # ------------------------------------------------------------------------------------------------------
+def test_the_replan_figure_shows_the_actors_across_the_road(study, tmp_path, monkeypatch):
+    """The y range (stretched for the plans' shifts) covers the actors the student saw too: in a
+    junction they stand 15 m beside the ego, where a range fitted to the plans alone left them out."""
+    import polars as pl
+
+    from rogctl.core.report import figures
+
+    shutil.copytree(study, tmp_path / "study")
+    path = tmp_path / "study" / "collect_solvability.parquet"
+    df = pl.read_parquet(path)
+    obs = np.stack(df["obs"].to_numpy()).copy()
+    obs[:, 1] = 15.0 / 20.0  # the one vehicle: 15 m to the left
+    write_table(path, df.with_columns(pl.Series("obs", list(obs.astype(np.float32)))).to_dict(as_series=False), "samples",
+                build_provenance(["rogctl", "collect"], profile="synthetic", extra=featurizer_metadata(FeaturizerConfig())))
+    drawn = []
+    monkeypatch.setattr(figures, "_save", lambda fig, out: drawn.append(fig) or out)
+    figures.draw_event(Artifacts(tmp_path / "study"), "0", tmp_path / "out")
+    ax = drawn[0].axes[0]
+    lo, hi = ax.get_ylim()
+    corners = np.concatenate([patch.get_xy()[:, 1] for patch in ax.patches])
+    assert corners.max() > 14.0 and lo <= corners.min() and corners.max() <= hi
+
+
 def test_an_event_both_runs_have_is_named_with_its_run(tmp_path):
     """Both runs number their events per route from 0: ROUTE:EVENT may name two takeovers."""
     from rogctl.core.report.figures import resolve_event

@@ -355,8 +355,10 @@ def draw_event(art: Artifacts, ident: str, out_dir: Path) -> Path:
     ego_xy = _in_frame(poses[:, :2], np.zeros(3), ref_pose)
     ax.plot(ego_xy[:, 0], ego_xy[:, 1], "k-", linewidth=1.5, label="ego path (replayed from the recorded steer and speed)")
     ax.add_patch(Polygon(_box_polygon(0.0, 0.0, *EGO_SIZE_M, 0.0), closed=True, facecolor="#1f77b4", alpha=0.6, label="ego at takeover"))
-    # Lateral shifts of a metre or two vanish at equal aspect over a 20 m plan: stretch y (labelled).
-    ys = np.concatenate([ax_line.get_ydata() for ax_line in ax.get_lines()] + [[-EGO_SIZE_M[1], EGO_SIZE_M[1]]])
+    # Lateral shifts of a metre or two vanish at equal aspect over a 20 m plan: stretch y (labelled),
+    # over the plans, the ego and the actors the student saw (in a junction they stand across the road).
+    ys = np.concatenate([ax_line.get_ydata() for ax_line in ax.get_lines()] + [[-EGO_SIZE_M[1], EGO_SIZE_M[1]]]
+                        + [patch.get_xy()[:, 1] for patch in ax.patches])
     centre, half = 0.5 * (ys.max() + ys.min()), max(4.0, 0.5 * (ys.max() - ys.min()) + 1.5)
     ax.set_ylim(centre - half, centre + half)
     ax.set_xlabel("x ahead of the ego at takeover [m]")
