@@ -169,7 +169,8 @@ def draw_training(art: Artifacts, path: Path) -> Path:
             ax.plot(step, loss, color=colour, alpha=0.2, linewidth=0.8)
             ax.plot(step, _running_mean(loss, max(1, step.size // (4 * epochs))), color=colour, linewidth=1.6, label=f"{name}: train (running mean)")
             val = df.filter(pl.col("val_loss").is_not_nan() & pl.col("val_loss").is_not_null())
-            ax.plot(val["step"].to_numpy(), val["val_loss"].to_numpy(), "o", color=colour, markeredgecolor="black", markersize=5, label=f"{name}: validation (epoch end)")
+            if val.height:  # post-training holds nothing out (--val-fraction 0): no markers, no legend entry
+                ax.plot(val["step"].to_numpy(), val["val_loss"].to_numpy(), "o", color=colour, markeredgecolor="black", markersize=5, label=f"{name}: validation (epoch end)")
             finite = np.concatenate([loss, val["val_loss"].to_numpy()])
             finite = finite[np.isfinite(finite) & (finite > 0)]
             if finite.size:
@@ -181,7 +182,7 @@ def draw_training(art: Artifacts, path: Path) -> Path:
         ax.set_ylabel("L1 loss (geo + temp) [m]")
         ax.set_title(title)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="best", ncol=2 if len(group) > 3 else 1, framealpha=0.8)
     fig.suptitle("Training curves of the student models")
     return _save(fig, path)
 
