@@ -581,3 +581,27 @@ def test_ttc_figure_plots_shares_of_all_frames(study, monkeypatch, tmp_path):
     draw_ttc_shift(Artifacts(study), tmp_path / "ttc.png")
     pre = drawn[0]  # the pre-training data: 1 critical frame of 100
     assert not pre[2] and pre[1] is not None and pre[1].sum() == pytest.approx(1.0)  # 1 % of its frames, not a density of 1
+
+
+def test_identical_results_of_two_drivers_get_identical_intervals(study, tmp_path):
+    """The report's bootstrap streams leave the driver out: the same routes and scores give the same
+    CIs whoever drove (common random numbers), here in the OOD and abilities tables."""
+    import polars as pl
+
+    from rogctl.core.report.tables import build_abilities, build_ood
+
+    shutil.copytree(study, tmp_path / "study")
+    for bench in ("ood", "id"):
+        src = tmp_path / "study" / "eval" / f"rog_dagger_{bench}.parquet"
+        dst = tmp_path / "study" / "eval" / f"pretrained_{bench}.parquet"
+        df = pl.read_parquet(src).with_columns(pl.lit("pretrained").alias("driver"))
+        write_table(dst, df.to_dict(as_series=False), "eval_routes", PROV)
+    art = Artifacts(tmp_path / "study")
+    for table in (build_ood(art, 0), build_abilities(art, 0)):
+        rows = {}
+        for tab in table.tabulars:
+            for r in tab.rows:
+                if isinstance(r, list) and r and str(r[0]) in (DRIVERS["rog_dagger"], DRIVERS["pretrained"]):
+                    # the driver's own estimates (a Difference compares it to the pre-trained student)
+                    rows.setdefault(str(r[0]), []).append([str(c) for c in r[1:] if c is not None and type(c).__name__ != "Difference"])
+        assert rows[DRIVERS["rog_dagger"]] == rows[DRIVERS["pretrained"]], table.name

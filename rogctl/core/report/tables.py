@@ -105,7 +105,9 @@ TRIGGER_NAMES = {"infraction": "Infraction", "solvability": "Solvability-aware t
 
 
 def stream(*keys: object) -> int:
-    """A stable bootstrap stream number for a statistic, from its name (independent resamples)."""
+    """A stable bootstrap stream number for a statistic, from its name (independent resamples). The
+    names leave the driver out: every driver's statistic on the same routes resamples them alike
+    (common random numbers), so identical results get identical intervals."""
     return zlib.crc32("/".join(map(str, keys)).encode())
 
 
@@ -245,8 +247,8 @@ def build_ood(art: Artifacts, seed: int) -> ReportTable:
         base, gen = split_routes(df, "base"), split_routes(df, "generalization")
         cells = [DRIVERS[d]]
         for part, name in ((base, "base"), (gen, "generalization")):
-            cells += [column_ci(part, "ds", seed), column_ci(part, "success", seed), _hm_ds_sr(part, seed, f"{d}/{name}")]
-        cells += [_hm_base_gen_ds(base, gen, seed, d), f"{base.height}/{gen.height}"]
+            cells += [column_ci(part, "ds", seed), column_ci(part, "success", seed), _hm_ds_sr(part, seed, name)]
+        cells += [_hm_base_gen_ds(base, gen, seed, "base/generalization"), f"{base.height}/{gen.height}"]
         post = d in POST_TRAINED
         cells += [
             paired_ci(base, split_routes(pre, "base"), "ds", seed) if post else None,
@@ -558,7 +560,7 @@ def build_abilities(art: Artifacts, seed: int) -> ReportTable:
 
     def row(d: str) -> list:
         df = ids[d]
-        per, mean = multi_ability_ci(df, abilities, seed, d)
+        per, mean = multi_ability_ci(df, abilities, seed, "id")
         efficiency = column_ci(df, "efficiency", seed)
         return [DRIVERS[d], efficiency, efficiency.n, column_ci(df, "comfort", seed), *per, mean, df.height]
 
@@ -604,9 +606,9 @@ def build_ood_scenarios(art: Artifacts, seed: int) -> ReportTable:
         per, boots = [], []
         for c in classes:
             part = df.filter(pl.col("ood_class") == c)
-            per.append(_hm_ds_sr(part, seed, f"{d}/class/{c}"))
+            per.append(_hm_ds_sr(part, seed, f"class/{c}"))
             if part.height:
-                boots.append(_hm_boots(part, rng_for(seed, stream("class", d, c))))
+                boots.append(_hm_boots(part, rng_for(seed, stream("class", c))))
         mean = Estimate.missing()
         if boots:
             mean = from_boot(float(np.mean([e.mean for e in per if e.defined])), np.mean(np.stack(boots), axis=0), df.height)
