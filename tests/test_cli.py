@@ -220,3 +220,19 @@ def test_evaluate_summary_fits_an_80_column_terminal(monkeypatch, tmp_path):
     assert any("95 % bootstrap CI" in line for line in lines)
     assert any(line.startswith("│    Driving score │ 92.4 │") and "[85.1, 98.5]" in line for line in lines)
     assert any("[55.6, 94.4]" in line for line in lines) and any("[91.4, 100.0]" in line for line in lines)
+
+
+def test_a_progress_bar_on_a_log_prints_its_line_as_it_goes(capsys, monkeypatch):
+    """On a console that is no terminal (make demo > log) rich draws a bar only when it stops; the
+    bar prints its line every LOG_EVERY_S instead, so a long stage does not leave its log silent."""
+    from rich.progress import MofNCompleteColumn, TextColumn
+
+    from rogctl.commands import _common
+
+    monkeypatch.setattr(_common, "LOG_EVERY_S", 0.0)
+    with _common.progress_bar(TextColumn("[bold]stage[/]"), MofNCompleteColumn()) as bar:
+        task = bar.add_task("routes", total=3)
+        for _ in range(3):
+            bar.update(task, advance=1)
+    lines = [line.strip() for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert lines[:3] == ["stage 1/3", "stage 2/3", "stage 3/3"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -147,11 +148,31 @@ BackendOption = typer.Option("local", "--backend", help="local (process pool of 
 AddressOption = typer.Option(None, "--address", help="Ray cluster address for --backend ray (default: start a local Ray instance of --workers CPUs; a cluster of yours runs routes at full speed when started with RAY_worker_niceness=0).")
 
 
+#: Where stderr is no terminal (``make demo > log``, CI), how often a progress bar prints its line [s].
+LOG_EVERY_S = 30.0
+
+
+class _LoggedProgress(Progress):
+    """rich draws nothing on a console that is no terminal until the bar stops, so a 10-minute stage
+    left a log silent for 10 minutes: this one prints the bar's line at most every :data:`LOG_EVERY_S`."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._printed = time.monotonic()
+
+    def update(self, task_id, **kwargs) -> None:
+        super().update(task_id, **kwargs)
+        if time.monotonic() - self._printed >= LOG_EVERY_S:
+            self._printed = time.monotonic()
+            self.console.print(self.make_tasks_table(self.tasks))
+
+
 @contextmanager
 def progress_bar(*columns: str | ProgressColumn) -> Iterator[Progress]:
     """A rich progress bar on stderr that stays when the stage finishes and vanishes when it raises,
-    so that a refused run prints only its one-line error."""
-    bar = Progress(*columns, console=err_console, transient=True)
+    so that a refused run prints only its one-line error (on a log, its line every 30 s too)."""
+    kind = Progress if err_console.is_terminal else _LoggedProgress
+    bar = kind(*columns, console=err_console, transient=True)
     with bar:
         yield bar
         bar.live.transient = False
