@@ -69,6 +69,8 @@ def make_inputs(d: Path) -> Path:
     write_samples(d / "samples.parquet")
     write_samples(d / "empty.parquet", n=0)
     write_samples(d / "nan.parquet", nan_obs=True)
+    full = pq.read_table(d / "samples.parquet")
+    pq.write_table(full.drop_columns(["route_id"]).replace_schema_metadata(full.schema.metadata), d / "no_route_id.parquet")
     nan_speed = samples_columns(32)
     nan_speed["ego_speed"][5] = np.nan
     write_table(d / "nan_speed.parquet", nan_speed, "samples", build_provenance(["test"], extra=featurizer_metadata(FeaturizerConfig())))
@@ -214,6 +216,8 @@ CASES = {
     "finetune/other-schema": ([*FINETUNE, "{in}/eval.parquet", "--from-scratch"], "expected 'samples'"),
     "finetune/other-version": ([*FINETUNE, "{in}/samples_v99.parquet", "--from-scratch"], "version 99 is not supported"),
     "finetune/empty": ([*FINETUNE, "{in}/empty.parquet", "--from-scratch"], "no samples to train on"),
+    "finetune/column-missing": ([*FINETUNE, "{in}/no_route_id.parquet", "--from-scratch"], "column(s) 'route_id' of schema samples/1 missing"),
+    "filter/column-missing": ([*FILTER, "{in}/no_route_id.parquet"], "route_id"),
     "finetune/nan-features": ([*FINETUNE, "{in}/nan.parquet", "--from-scratch"], "NaN/inf features"),
     "finetune/mixed-featurizers": ([*FINETUNE, "{in}/samples.parquet", "{in}/other_featurizer.parquet", "--from-scratch"], "cannot train on both"),
     "finetune/init-other-featurizer": ([*FINETUNE, "{in}/other_featurizer.parquet", "--init", "{in}/model.pt"], "checkpoint was trained on featurizer"),

@@ -154,25 +154,34 @@ LOG_EVERY_S = 30.0
 
 class _LoggedProgress(Progress):
     """rich draws nothing on a console that is no terminal until the bar stops, so a 10-minute stage
-    left a log silent for 10 minutes: this one prints the bar's line at most every :data:`LOG_EVERY_S`."""
+    left a log silent for 10 minutes: this one, without rich's live display, prints the bar's line at
+    most every :data:`LOG_EVERY_S` and once when the stage finishes."""
 
     def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, disable=True, **kwargs)
         self._printed = time.monotonic()
 
     def update(self, task_id, **kwargs) -> None:
         super().update(task_id, **kwargs)
         if time.monotonic() - self._printed >= LOG_EVERY_S:
-            self._printed = time.monotonic()
-            self.console.print(self.make_tasks_table(self.tasks))
+            self.print_line()
+
+    def print_line(self) -> None:
+        self._printed = time.monotonic()
+        self.console.print(self.make_tasks_table(self.tasks))
 
 
 @contextmanager
 def progress_bar(*columns: str | ProgressColumn) -> Iterator[Progress]:
     """A rich progress bar on stderr that stays when the stage finishes and vanishes when it raises,
-    so that a refused run prints only its one-line error (on a log, its line every 30 s too)."""
-    kind = Progress if err_console.is_terminal else _LoggedProgress
-    bar = kind(*columns, console=err_console, transient=True)
+    so that a refused run prints only its one-line error; on a log, its line every 30 s and at the end."""
+    if not err_console.is_terminal:
+        logged = _LoggedProgress(*columns, console=err_console)
+        with logged:
+            yield logged
+        logged.print_line()
+        return
+    bar = Progress(*columns, console=err_console, transient=True)
     with bar:
         yield bar
         bar.live.transient = False

@@ -408,10 +408,15 @@ def read_table(
         raise ArtifactError(
             path, f"schema '{name}' version {version} is not supported; expected version(s) {supported}"
         )
+    if columns is not None:  # a subset the file lacks: say which, as a full read does (below)
+        present = set(pq.read_schema(path).names)
+        missing = [c for c in columns if c not in present]
+        if missing:
+            raise ArtifactError(path, f"column(s) {', '.join(repr(c) for c in missing)} of schema {schema_name}/{version} missing")
     try:
         table = pq.read_table(path, columns=columns)
     except (pa.ArrowInvalid, OSError, KeyError) as err:
-        raise ArtifactError(path, f"cannot read as '{schema_name}/{version}' ({err})") from None
+        raise ArtifactError(path, f"cannot read as '{schema_name}/{version}' ({' '.join(str(err).split())[:200]})") from None
     registered = SCHEMAS.get(schema_name)
     if registered is not None and registered.version == version:
         _check_columns(path, table, registered, columns)
