@@ -149,7 +149,7 @@ def test_a_rerun_with_other_options_refuses_the_first_runs_shards(uninterrupted,
         assert run_cli([*args, "--workers", 1, "--out", out]) == 2
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
-        assert f"{out}.parts" in err and f"its {differs} differ" in err and "--force" in err
+        assert f"{out}.parts" in err and f"that differ: {differs}" in err and "--force" in err
     assert routes_run == [] and not out.exists() and ShardStore(out).done_routes() == {ROUTE_IDS[1]}
 
     # the first run's own options resume it
@@ -176,10 +176,10 @@ def test_shards_are_tied_to_the_input_files_they_were_made_from(tmp_path):
     store.claim(run_record(task, specs, [model]))  # the same run resumes
 
     model.write_bytes(b"weights, retrained")  # same path, other checkpoint
-    with pytest.raises(ArtifactError, match="its inputs differ"):
+    with pytest.raises(ArtifactError, match="that differ: inputs"):
         store.claim(run_record(task, specs, [model]))
     model.write_bytes(b"weights, first training")
-    with pytest.raises(ArtifactError, match="its routes differ"):
+    with pytest.raises(ArtifactError, match="that differ: routes"):
         store.claim(run_record(task, specs[:1], [model]))
     (store.parts_dir / ShardStore.RUN_FILE).unlink()  # shards of a version that recorded nothing
     with pytest.raises(ArtifactError, match="recorded no options"):

@@ -55,7 +55,8 @@ def finetune(
         except FinetuneError as exc:
             raise UserError(str(exc)) from None
     validation = "no validation split" if math.isnan(result.final_val_loss) else f"final validation L1 {result.final_val_loss:.3f} m"
-    console.print(f"{result.steps} steps, {result.epochs} epochs, {validation} · wrote {result.checkpoint} and {result.log_path}")
+    plural = lambda n, word: f"{n} {word}{'' if n == 1 else 's'}"  # noqa: E731
+    console.print(f"{plural(result.steps, 'step')}, {plural(result.epochs, 'epoch')}, {validation} · wrote {result.checkpoint} and {result.log_path}")
 
 
 def register(app: typer.Typer) -> None:

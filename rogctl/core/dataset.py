@@ -513,7 +513,7 @@ class ShardStore:
             differ = sorted(k for k in recorded.keys() | run.keys() if recorded.get(k) != run.get(k))
             raise ArtifactError(
                 self.parts_dir,
-                f"holds {len(done)} finished route(s) of another run (its {', '.join(differ)} differ from this one's); "
+                f"holds {len(done)} finished route(s) of another run (recorded option(s) that differ: {', '.join(differ)}); "
                 "rerun with that run's options to resume it, or pass --force to discard them",
             )
         self.parts_dir.mkdir(parents=True, exist_ok=True)
