@@ -343,3 +343,24 @@ def test_the_diagnostic_checks_the_experts_own_plan_rollout():
     assert verdict["collides"] and verdict["collision_frame"] == int(frame[0]) > 0
     plain = actor_rollout(world.actors(), plan.horizon, ego[:2], ego_speed=float(ego[3]), inflate=False)
     assert not first_collision(plan, plain, world.ego.LENGTH, world.ego.WIDTH, inflate_ego=False)[0][0]
+
+
+@pytest.mark.parametrize("throttle_accel", [3.5, 1.0])
+def test_the_experts_roll_out_the_worlds_own_ego_model(throttle_accel):
+    """A profile may set the ego model (throttle_accel, drag): the plan's rollout is then that model's,
+    so its first frame is where the world takes the ego with the expert's controls."""
+    from dataclasses import replace
+
+    from rogctl.core.kinematics import EGO_PARAMS
+    from rogctl.core.sim.world import WorldConfig
+
+    config = WorldConfig(ego=replace(EGO_PARAMS, throttle_accel=throttle_accel, drag=0.1))
+    b = straight_road(limit=15.0)
+    world = b.build(ego_lane_route(), 8.0, META, config)  # below the limit: the expert accelerates
+    for expert in (PDMLiteExpert(), RogExpert()):
+        expert.reset(world)
+        out = expert.act(world)
+        assert out.controls[0] > 0.5  # throttle: the model's throttle gain matters
+        predicted = out.info["plan_rollout"].poses[0, 0]
+        world.step(out.controls)
+        np.testing.assert_allclose(predicted, world.ego_state[:3], atol=1e-6)

@@ -78,6 +78,20 @@ def load_profile_or_fail(name: str) -> dict:
     return prof
 
 
+def world_config(prof: dict):
+    """The :class:`~rogctl.core.sim.world.WorldConfig` of a checked profile: its ``[world]`` ego noise and,
+    where given, the ego model's ``throttle_accel`` [m/s²] and ``drag`` [1/s] (DESIGN §4's documented
+    deviation from World on Rails; the experts' rollouts use the world's ego model)."""
+    from dataclasses import replace
+
+    from rogctl.core.kinematics import EGO_PARAMS
+    from rogctl.core.sim.world import WorldConfig
+
+    world = prof["world"]
+    ego = replace(EGO_PARAMS, **{key: float(world[key]) for key in ("throttle_accel", "drag") if key in world})
+    return WorldConfig(ego_noise=float(world["ego_noise"]), ego=ego)
+
+
 def refuse_nonfinite_features(df, source: str) -> None:
     """Refuse ``samples`` rows with NaN/inf in ``obs``, ``geo`` or ``temp`` where they enter a stage,
     before they reach a training set."""

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers, titled_table
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers, titled_table, world_config
 
 
 def collect(
@@ -37,7 +37,6 @@ def collect(
     from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
     from rogctl.core.sim.scenarios import UnknownName
-    from rogctl.core.sim.world import WorldConfig
 
     if (driver is None) == (trigger is None):
         raise UserError("give exactly one of --driver expert (pre-training data) and --trigger infraction|solvability (DAgger)")
@@ -73,7 +72,7 @@ def collect(
         ShardStore(out).remove()
     common = dict(
         out=out, profile=prof, expert=expert, benchmark=benchmark, workers=workers or default_workers(), backend=backend, address=address,
-        max_frames=max_frames or int(prof["collect"]["max_frames"]), world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])),
+        max_frames=max_frames or int(prof["collect"]["max_frames"]), world=world_config(prof),
         command=tuple(command_line()), seed=seed,
     )
     options = {"expansion": not no_expansion, "fov_alignment": not no_fov_alignment} if expert == "rog" else {}

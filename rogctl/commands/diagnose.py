@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers, titled_table
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers, titled_table, world_config
 
 PAPER = {("pre-takeover", 20): 43.18, ("pre-takeover", 40): 29.58, ("post-takeover", 40): 0.47}
 
@@ -32,7 +32,6 @@ def diagnose(
     from rogctl.core.policy.checkpoint import load_checkpoint
     from rogctl.core.sim.benchmarks import BENCHMARKS, dagger_routes
     from rogctl.core.sim.scenarios import UnknownName
-    from rogctl.core.sim.world import WorldConfig
 
     windows = tuple(sorted(set(window or [20, 40])))
     if any(w <= 0 or w > 400 for w in windows):
@@ -49,7 +48,7 @@ def diagnose(
         ShardStore(out).remove()
     cfg = DiagnoseConfig(out=out, profile=prof, model=model, windows=windows, post_window=post_window, benchmark=benchmark,
                          workers=workers or default_workers(), backend=backend, address=address, max_frames=max_frames or int(prof["collect"]["max_frames"]),
-                         world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])), command=tuple(command_line()))
+                         world=world_config(prof), command=tuple(command_line()))
     total = len(dagger_routes(benchmark, prof))
     with route_progress("diagnose", "routes", total, out, "frames") as on_route:
         result = run_diagnose(cfg, on_route)

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, progress_bar, refuse_overwrite, start_route_workers, titled_table
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, progress_bar, refuse_overwrite, start_route_workers, titled_table, world_config
 
 
 def evaluate(
@@ -31,7 +31,6 @@ def evaluate(
     from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
     from rogctl.core.sim.scenarios import UnknownName
-    from rogctl.core.sim.world import WorldConfig
 
     prof = load_profile_or_fail(profile)
     if benchmark not in BENCHMARKS:
@@ -62,7 +61,7 @@ def evaluate(
         backend=backend,
         address=address,
         max_frames=max_frames or 10**9,
-        world=WorldConfig(ego_noise=float(prof["world"]["ego_noise"])),
+        world=world_config(prof),
         expert_options=expert_options,
         command=tuple(command_line()),
         seed=seed,

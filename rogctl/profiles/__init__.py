@@ -49,7 +49,7 @@ SCHEMA: dict[tuple[str, str], tuple[type, float]] = {
     ("finetune", "pretrain_batch"): (int, 1),
     ("world", "ego_noise"): (float, 0.0),
 }
-OPTIONAL = {("collect", "dagger_routes_per_type"): (int, 1)}
+OPTIONAL = {("collect", "dagger_routes_per_type"): (int, 1), ("world", "throttle_accel"): (float, POSITIVE), ("world", "drag"): (float, 0.0)}
 
 
 def profile_problems(profile: dict) -> list[str]:

@@ -36,7 +36,7 @@ from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig
 from rogctl.core.geometry import Box, PathTable, arc_length, as_complex, boxes_overlap, to_local, wrap_angle
-from rogctl.core.kinematics import DT_S, EGO_PARAMS, State
+from rogctl.core.kinematics import DT_S, State
 from rogctl.core.rollout import (
     EgoRollout,
     actors_within,
@@ -374,7 +374,7 @@ class PDMLiteExpert:
                 idm_speed, idm_index = float(speeds[k]), int(lead[k])
         light, light_m = world.route_light()
         if light is not None and light.state != Signal.GREEN:
-            braking_m = v**2 / (2.0 * -EGO_PARAMS.brake_accel)
+            braking_m = v**2 / (2.0 * -world.ego.params.brake_accel)
             if not (light.state == Signal.AMBER and cfg.amber_go_if_cannot_stop and braking_m > light_m):
                 # PDM-Lite measures from the ego's centre to the stop line, with no leader length.
                 s_light = idm_target_speed(v, speed_cap, np.array([light_m + length / 2]), np.zeros(1), cfg.idm_light_s0_m, cfg.idm_light_headway_s, cfg)
@@ -390,7 +390,7 @@ class PDMLiteExpert:
         states = forecast_actor_states(actors, max(cfg.plan_horizon, horizon))
         rollouts = ego_rollout(
             ego, table, np.array([idm_speed, idm_speed, 0.0]), cfg.plan_horizon, self.state, self.controller,
-            allow_brake=np.array([False, True, True]), path_index=np.zeros(3, dtype=np.int64),
+            allow_brake=np.array([False, True, True]), path_index=np.zeros(3, dtype=np.int64), params=world.ego.params,
         )
         forecast = rollouts.select([0]).head(horizon)
         boxes = rollout_from_states(actors, states[:, :horizon], True, lane_change, cfg.inflation)

@@ -44,7 +44,7 @@ from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig, RogConfig
 from rogctl.core.expert.pdm_lite import NominalPlan, PDMLiteExpert, path_frame, plan_points, temporal_points
 from rogctl.core.geometry import Box, arc_length, as_complex, path_headings, point_along, segment_at
-from rogctl.core.kinematics import State
+from rogctl.core.kinematics import EGO_PARAMS, EgoParams, State
 from rogctl.core.rollout import ActorRollout, EgoRollout, collision_table, rollout_from_states, rollout_to_collision
 from rogctl.core.sim.fov import FOV, FieldOfView, in_fov
 from rogctl.core.sim.lanes import lane_coordinates
@@ -139,23 +139,25 @@ def evaluate_candidates(
     actors: ActorRollout,
     ego_size: tuple[float, float],
     inflate_ego: bool = False,
+    params: EgoParams = EGO_PARAMS,
 ):
     """One batched Alg. 1 rollout of all candidates, checked against all predicted actors as it goes
     (:func:`~rogctl.core.rollout.rollout_to_collision`): a candidate stops at its first collision — it
     is dropped there, its later frames are NaN —, nominal braking (row 0) is rolled out in full (its
-    rollout is reported). Returns ``(rollout, collides (B,), frame (B,), actor (B,))``."""
+    rollout is reported). ``params``: the ego model (the world's). Returns ``(rollout, collides (B,),
+    frame (B,), actor (B,))``."""
     keep = np.arange(len(candidates)) == 0
     return rollout_to_collision(ego, candidates.paths, candidates.v_targets, horizon, actors, ego_size[0], ego_size[1], inflate_ego,
-                                controller_state, controller, keep=keep, path_index=candidates.path_index)  # fmt: skip
+                                controller_state, controller, keep=keep, path_index=candidates.path_index, params=params)  # fmt: skip
 
 
-def evaluate_candidates_loop(ego, candidates: Candidates, horizon, controller_state, controller, actors, ego_size, inflate_ego=False):
+def evaluate_candidates_loop(ego, candidates: Candidates, horizon, controller_state, controller, actors, ego_size, inflate_ego=False, params: EgoParams = EGO_PARAMS):
     """:func:`evaluate_candidates` one candidate at a time (the reference for tests and the benchmark)."""
     rolls, out = [], []
     for b in range(len(candidates)):
         path = candidates.paths[candidates.path_index[b]][None]
         roll, *check = rollout_to_collision(ego, path, candidates.v_targets[b : b + 1], horizon, actors, ego_size[0], ego_size[1],
-                                            inflate_ego, controller_state, controller, keep=b == 0)  # fmt: skip
+                                            inflate_ego, controller_state, controller, keep=b == 0, params=params)  # fmt: skip
         rolls.append(roll)
         out.append(check)
     roll = EgoRollout(
@@ -317,7 +319,7 @@ class RogExpert(PDMLiteExpert):
         # One batched rollout, checked against every predicted actor as it goes.
         roll, collides, frame, _ = evaluate_candidates(
             plan.ego, cands, self.config.plan_horizon, self.state, self.controller, actors,
-            (world.ego.LENGTH, world.ego.WIDTH), self.rog_config.validate_inflated_ego,
+            (world.ego.LENGTH, world.ego.WIDTH), self.rog_config.validate_inflated_ego, world.ego.params,
         )
         braking = roll.select([0])
         base = dict(braking=braking, overlap_frames=plan.overlap_frames, shift_m=shift, side=side, n_candidates=len(cands))
