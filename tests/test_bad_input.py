@@ -71,6 +71,9 @@ def make_inputs(d: Path) -> Path:
     write_samples(d / "nan.parquet", nan_obs=True)
     full = pq.read_table(d / "samples.parquet")
     pq.write_table(full.drop_columns(["route_id"]).replace_schema_metadata(full.schema.metadata), d / "no_route_id.parquet")
+    pretrain = samples_columns(32)
+    pretrain["phase"], pretrain["trigger"], pretrain["event_type"] = ["pretrain"] * 32, [""] * 32, [""] * 32
+    write_table(d / "pretrain_samples.parquet", pretrain, "samples", build_provenance(["test"], extra=featurizer_metadata(FeaturizerConfig())))
     nan_speed = samples_columns(32)
     nan_speed["ego_speed"][5] = np.nan
     write_table(d / "nan_speed.parquet", nan_speed, "samples", build_provenance(["test"], extra=featurizer_metadata(FeaturizerConfig())))
@@ -237,6 +240,7 @@ CASES = {
     "filter/no-rogctl-metadata": ([*FILTER, "{in}/plain.parquet"], "no 'rogctl.schema' metadata"),
     "filter/empty": ([*FILTER, "{in}/empty.parquet"], "no samples to filter"),
     "filter/nan-features": ([*FILTER, "{in}/nan.parquet"], "NaN/inf features"),
+    "filter/pretraining-samples": ([*FILTER, "{in}/pretrain_samples.parquet"], "holds 'pretrain' samples; filter takes DAgger samples"),
     "filter/nan-ego-speed": ([*FILTER, "{in}/nan_speed.parquet"], "1 of 32 samples have a NaN/inf ego_speed"),
     "filter/mixed-featurizers": ([*FILTER, "{in}/samples.parquet", "{in}/other_featurizer.parquet"], "inputs must match"),
     # mix

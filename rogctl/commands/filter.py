@@ -29,6 +29,7 @@ def filter_cmd(
         raise UserError(f"{', '.join(map(str, inputs))}: no samples to filter")
     refuse_nonfinite_features(df, ", ".join(map(str, inputs)))
     refuse_nonfinite_speeds(df, ", ".join(map(str, inputs)))
+    refuse_non_takeover_samples(df, ", ".join(map(str, inputs)))
     kept, report = apply_filters(df, observability=not no_observability_filter)
     table = titled_table(f"filter: {report.rows_in} samples in")
     table.add_column("rule (in order)")
@@ -54,6 +55,13 @@ def refuse_nonfinite_speeds(df, source: str) -> None:
     bad = df.select(sum(~pl.col(c).is_finite().fill_null(False) for c in RULE_SPEEDS) > 0).to_series().sum()
     if bad:
         raise UserError(f"{source}: {bad} of {df.height} samples have a NaN/inf ego_speed, which the stuck rules average; fix the collection that wrote them")
+
+
+def refuse_non_takeover_samples(df, source: str) -> None:
+    """The rules judge takeover windows (App. D.6): refuse samples of another phase (pre-training data)."""
+    phases = sorted(set(df["phase"].unique().to_list()) - {"pre", "post"})
+    if phases:
+        raise UserError(f"{source}: holds {', '.join(map(repr, phases))} samples; filter takes DAgger samples (phases 'pre' and 'post', from `rogctl collect --trigger ...`)")
 
 
 def register(app: typer.Typer) -> None:
