@@ -68,15 +68,14 @@ def test_positive_steer_turns_left():
 @given(v=st.floats(0.0, 30.0), accel=st.floats(-8, 3), steering=st.floats(-0.5, 0.5))
 @settings(max_examples=60, deadline=None)
 def test_actor_step_matches_highway_env_vehicle(v, accel, steering):
-    """Our vectorized actor model is highway-env's Vehicle.step (speed floored at 0)."""
+    """Our vectorized actor model is highway-env's Vehicle.step to the bit (speed floored at 0)."""
     from highway_env.vehicle.kinematics import Vehicle
 
     veh = Vehicle(None, [0.0, 0.0], 0.3, v)
     veh.act({"acceleration": accel, "steering": steering})
     veh.step(0.05)
     ours = actor_step(np.array([0.0, 0.0, 0.3, v]), accel, steering, Vehicle.LENGTH)
-    np.testing.assert_allclose(ours[:3], [*veh.position, veh.heading], atol=1e-9)
-    assert ours[3] == pytest.approx(max(0.0, veh.speed), abs=1e-9)
+    np.testing.assert_array_equal(ours, [*veh.position, veh.heading, max(0.0, veh.speed)])  # to the bit
 
 
 @given(
@@ -93,3 +92,18 @@ def test_actor_steps_is_the_frame_by_frame_recursion(v, accel, steering, yaw, st
         s = actor_step(s, accel, steering, 4.5)
         np.testing.assert_array_equal(many[0, k], s)
     assert (many[0, :, 3] >= 0.0).all()
+
+
+@given(
+    x=st.floats(-500.0, 500.0), y=st.floats(-500.0, 500.0), yaw=st.floats(-np.pi, np.pi), v=st.floats(0.0, 30.0),
+    accel=st.floats(-8, 3), steering=st.floats(-0.5, 0.5), length=st.floats(3.0, 12.0),
+)
+@settings(max_examples=80, deadline=None)
+def test_the_worlds_scalar_actor_step_is_actor_steps_to_the_bit(x, y, yaw, v, accel, steering, length):
+    """One bicycle model: the world's per-vehicle float step (actor_bicycle_step) and the forecasts'
+    vectorized actor_steps give the same numbers to the last bit (speed floored at 0 by both callers)."""
+    from rogctl.core.kinematics import actor_bicycle_step
+
+    one = actor_bicycle_step(x, y, yaw, v, accel, steering, length)
+    many = actor_steps(np.array([[x, y, yaw, v]]), [accel], [steering], [length], 1)[0, 0]
+    np.testing.assert_array_equal(many, [one[0], one[1], one[2], max(0.0, one[3])])

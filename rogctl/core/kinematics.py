@@ -10,6 +10,7 @@ and :func:`ego_pose_step` call them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -143,6 +144,19 @@ def ego_step(
     return out
 
 
+def actor_bicycle_step(x: float, y: float, yaw: float, speed: float, accel: float, steering: float, length: float, dt: float = DT_S):
+    """One frame of highway-env's vehicle model (``Vehicle.step``) for one actor, in Python floats:
+    ``(x, y, yaw, speed)`` [m, m, rad, m/s] after ``dt`` [s] at ``accel`` [m/s²] and front wheel angle
+    ``steering`` [rad], wheelbase half the ``length`` [m]; the speed is not clamped (the caller stops a
+    braking vehicle at zero). The world steps its background vehicles one by one with this (cheaper
+    than numpy on four numbers); :func:`actor_steps` is the same model over N actors and K frames
+    (tests pin the two together to the bit, and both to highway-env)."""
+    beta = math.atan(0.5 * math.tan(steering))
+    direction = yaw + beta
+    return (x + speed * math.cos(direction) * dt, y + speed * math.sin(direction) * dt,
+            yaw + speed * math.sin(beta) / (0.5 * length) * dt, speed + accel * dt)
+
+
 def actor_steps(
     state: np.ndarray,
     accel: np.ndarray,
@@ -174,13 +188,13 @@ def actor_steps(
     N, K = len(state), int(steps)
     accel = np.broadcast_to(np.asarray(accel, dtype=np.float64), (N,))
     beta = np.arctan(0.5 * np.tan(np.broadcast_to(np.asarray(steering, dtype=np.float64), (N,))))
-    rate = np.sin(beta) / (0.5 * np.broadcast_to(np.asarray(length, dtype=np.float64), (N,)))
+    sin_beta, half_length = np.sin(beta), 0.5 * np.broadcast_to(np.asarray(length, dtype=np.float64), (N,))
     increments = np.empty((N, K + 1))
     increments[:, 0] = state[:, State.SPEED]
     increments[:, 1:] = (accel * dt)[:, None]
     speed = np.maximum(0.0, np.cumsum(increments, axis=1))  # (N, K + 1): speed at the start of frame k
     increments[:, 0] = state[:, State.YAW]
-    increments[:, 1:] = speed[:, :-1] * rate[:, None] * dt
+    increments[:, 1:] = speed[:, :-1] * sin_beta[:, None] / half_length[:, None] * dt  # highway-env's order of operations
     yaw = np.cumsum(increments, axis=1)  # (N, K + 1): yaw at the start of frame k
     direction = yaw[:, :-1] + beta[:, None]
     out = np.empty((N, K, 4))

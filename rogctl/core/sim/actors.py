@@ -18,6 +18,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
 from rogctl.core.geometry import Box, make_boxes
+from rogctl.core.kinematics import actor_bicycle_step
 from rogctl.core.sim.lanes import lane_gap, local_xy
 
 
@@ -173,19 +174,16 @@ class NpcVehicle(IDMVehicle):
         return self.DISTANCE_WANTED + ego_vehicle.speed * self.TIME_WANTED + ego_vehicle.speed * dv / (2 * math.sqrt(ab))
 
     def _vehicle_step(self, dt: float) -> None:
-        """``Vehicle.step``: the kinematic bicycle of highway-env (its 2-vectors as two floats)."""
+        """``Vehicle.step``: the kinematic bicycle of highway-env (:func:`~rogctl.core.kinematics.actor_bicycle_step`)."""
         self.clip_actions()
-        beta = math.atan(1 / 2 * math.tan(self.action["steering"]))
-        direction = self.heading + beta
         position = self.position
-        position[0] += self.speed * math.cos(direction) * dt
-        position[1] += self.speed * math.sin(direction) * dt
+        position[0], position[1], self.heading, self.speed = actor_bicycle_step(
+            float(position[0]), float(position[1]), self.heading, self.speed, self.action["acceleration"], self.action["steering"], self.LENGTH, dt
+        )
         if self.impact is not None:
             self.position += self.impact
             self.crashed = True
             self.impact = None
-        self.heading += self.speed * math.sin(beta) / (self.LENGTH / 2) * dt
-        self.speed += self.action["acceleration"] * dt
         self.on_state_update()
 
 
