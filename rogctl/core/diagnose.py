@@ -18,8 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from rogctl.core.dataset import ShardStore, build_provenance
 from rogctl.core.parallel import TaskFailure
 from rogctl.core.sim.benchmarks import RouteSpec, build_route_world, dagger_routes
