@@ -109,6 +109,8 @@ def make_inputs(d: Path) -> Path:
     (d / "every0.toml").write_text(tiny.replace("pretrain_every = 2", "pretrain_every = 0"))
     (d / "noisy.toml").write_text(tiny.replace("ego_noise = 0.0", 'ego_noise = "x"'))
     (d / "typo_types.toml").write_text(tiny.replace('"cut_in", "crossing_object"]', '"cut-in"]'))
+    (d / "nan_noise.toml").write_text(tiny.replace("ego_noise = 0.0", "ego_noise = nan"))
+    (d / "nested_types.toml").write_text(tiny.replace('types = ["cut_in", "crossing_object"]', 'types = [["cut_in"]]'))
     (d / "existing.parquet").write_bytes(b"")
     (d / "existing.pt").write_bytes(b"")
     return d
@@ -165,13 +167,16 @@ CASES = {
     "evaluate/ray-address-unreachable": ([*EVAL, "--driver", "pdm_lite", "--backend", "ray", "--address", "127.0.0.1:1"], "cannot reach the Ray cluster at 127.0.0.1:1"),
     "evaluate/out-not-parquet": ([*EVAL[:3], "--driver", "pdm_lite", "--out", "{out}/e.csv"], "e.csv: expected a .parquet file"),
     "collect/expert-with-pre-window": (["collect", "--profile", TINY, "--driver", "expert", "--pre-window", "10", "--out", "{out}/c.parquet"],
-                                       "--pre-window apply to a DAgger run (--trigger) only"),
+                                       "--pre-window applies to a DAgger run (--trigger) only"),
+    "collect/solvability-with-pre-window": ([*DAGGER, "{in}/model.pt", "--pre-window", "10"], "--pre-window applies to --trigger infraction only"),
+    "evaluate/profile-nan": ([*EVAL[:1], "--driver", "pdm_lite", "--profile", "{in}/nan_noise.toml", "--out", "{out}/e.parquet"], "world.ego_noise = nan: expected a number at least 0"),
+    "scenarios/profile-nested-types": (["scenarios", "--profile", "{in}/nested_types.toml"], "expected a list of scenario types"),
     "collect/dagger-with-every": ([*DAGGER, "{in}/model.pt", "--every", "2"], "--every applies to --driver expert only"),
     "collect/out-not-parquet": (["collect", "--profile", TINY, "--driver", "expert", "--out", "{out}/c.txt"], "expected a .parquet file"),
     "mix/out-not-parquet": (["mix", "{in}/samples.parquet", "--pretrain", "{in}/samples.parquet", "--out", "{out}/m.json"], "expected a .parquet file"),
     "filter/out-below-a-file": (["filter", "{in}/samples.parquet", "--out", "{in}/samples.parquet/f.parquet"], "is a file, not a folder"),
     "evaluate/out-below-a-file": (["evaluate", "--profile", TINY, "--driver", "pdm_lite", "--out", "{in}/samples.parquet/sub/e.parquet"], "is a file, not a folder"),
-    "mix/out-in-proc": (["mix", "{in}/samples.parquet", "--pretrain", "{in}/samples.parquet", "--out", "/proc/x.parquet"], "cannot write in /proc"),
+    "mix/out-in-proc": (["mix", "{in}/samples.parquet", "--pretrain", "{in}/samples.parquet", "--out", "/proc/x.parquet"], "/proc/x.parquet: cannot write in /proc"),
     "finetune/out-is-a-folder": (["finetune", "{in}/samples.parquet", "--from-scratch", "--profile", TINY, "--out", "{in}/folder.pt"], "is a folder"),
     "scenarios/profile-word-for-count": (["scenarios", "--profile", "{in}/wordy.toml"], "expected an integer"),
     "evaluate/workers-0": ([*EVAL, "--driver", "pdm_lite", "--workers", "0"], "--workers"),
@@ -298,3 +303,18 @@ def test_ray_backend_without_ray_names_the_extra(monkeypatch, tmp_path, capsys):
     code, _, err = run_cli(["evaluate", "--driver", "pdm_lite", "--profile", TINY, "--backend", "ray", "--out", "e.parquet"], capsys)
     assert code == 2 and "pip install rogctl[ray]" in err and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_output_below_a_folder_that_cannot_be_searched_is_one_user_error(tmp_path, monkeypatch):
+    """Path.is_dir/exists raise PermissionError below a folder without search permission (Python
+    3.11): the check of --out turns that into its one-line refusal, not a traceback."""
+    import pathlib
+
+    from rogctl.commands._common import UserError, refuse_overwrite
+
+    def locked(self):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(pathlib.Path, "is_dir", locked)
+    with pytest.raises(UserError, match="cannot write in .*Permission denied"):
+        refuse_overwrite(tmp_path / "locked" / "inner" / "out.parquet", False, suffix=".parquet")

@@ -68,14 +68,15 @@ def test_positive_steer_turns_left():
 @given(v=st.floats(0.0, 30.0), accel=st.floats(-8, 3), steering=st.floats(-0.5, 0.5))
 @settings(max_examples=60, deadline=None)
 def test_actor_step_matches_highway_env_vehicle(v, accel, steering):
-    """Our vectorized actor model is highway-env's Vehicle.step to the bit (speed floored at 0)."""
+    """Our vectorized actor model is highway-env's Vehicle.step, in its order of operations (speed floored at 0)."""
     from highway_env.vehicle.kinematics import Vehicle
 
     veh = Vehicle(None, [0.0, 0.0], 0.3, v)
     veh.act({"acceleration": accel, "steering": steering})
     veh.step(0.05)
     ours = actor_step(np.array([0.0, 0.0, 0.3, v]), accel, steering, Vehicle.LENGTH)
-    np.testing.assert_array_equal(ours, [*veh.position, veh.heading, max(0.0, veh.speed)])  # to the bit
+    # to the bit on this project's machines; 1e-12: numpy's SIMD tan/arctan may round otherwise elsewhere
+    np.testing.assert_allclose(ours, [*veh.position, veh.heading, max(0.0, veh.speed)], rtol=0, atol=1e-12)
 
 
 @given(
@@ -101,9 +102,10 @@ def test_actor_steps_is_the_frame_by_frame_recursion(v, accel, steering, yaw, st
 @settings(max_examples=80, deadline=None)
 def test_the_worlds_scalar_actor_step_is_actor_steps_to_the_bit(x, y, yaw, v, accel, steering, length):
     """One bicycle model: the world's per-vehicle float step (actor_bicycle_step) and the forecasts'
-    vectorized actor_steps give the same numbers to the last bit (speed floored at 0 by both callers)."""
+    vectorized actor_steps give the same numbers (speed floored at 0 by both callers): to the bit here,
+    to 1e-12 where numpy's SIMD tan/arctan round otherwise than math's."""
     from rogctl.core.kinematics import actor_bicycle_step
 
     one = actor_bicycle_step(x, y, yaw, v, accel, steering, length)
     many = actor_steps(np.array([[x, y, yaw, v]]), [accel], [steering], [length], 1)[0, 0]
-    np.testing.assert_array_equal(many, [one[0], one[1], one[2], max(0.0, one[3])])
+    np.testing.assert_allclose(many, [one[0], one[1], one[2], max(0.0, one[3])], rtol=0, atol=1e-12)

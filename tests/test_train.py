@@ -174,7 +174,7 @@ def test_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, sa
         run_finetune(scratch(tmp_path, samples, epochs=3))
     header = load_checkpoint(tmp_path / "m.partial.pt")[3]
     assert header["provenance"]["epoch"] == 0
-    assert read_table(tmp_path / "m.partial.log.parquet", "train_log").num_rows == 4
+    assert read_table(tmp_path / "m.log.partial.parquet", "train_log").num_rows == 4
     assert not (tmp_path / "m.pt").exists() and not (tmp_path / "m.log.parquet").exists()  # no model that is not one
 
 
@@ -191,9 +191,12 @@ def test_an_interrupted_training_leaves_its_last_epoch_beside_the_checkpoint_pat
         run_finetune(scratch(tmp_path, samples, epochs=3), progress=interrupt)
     assert not (tmp_path / "m.pt").exists() and not (tmp_path / "m.log.parquet").exists()
     assert load_checkpoint(tmp_path / "m.partial.pt")[3]["provenance"]["epoch"] == 0
+    from rogctl.core.report.artifacts import Artifacts
+
+    assert Artifacts(tmp_path).train_logs() == {}  # the stopped run's log is no model's log for the report
     result = run_finetune(scratch(tmp_path, samples, epochs=3))  # a rerun starts over and finishes
     assert result.checkpoint == tmp_path / "m.pt" and load_checkpoint(result.checkpoint)[3]["provenance"]["epoch"] == 2
-    assert not (tmp_path / "m.partial.pt").exists() and not (tmp_path / "m.partial.log.parquet").exists()
+    assert not (tmp_path / "m.partial.pt").exists() and not (tmp_path / "m.log.partial.parquet").exists()
 
 
 def test_config_needs_exactly_one_of_init_and_from_scratch(tmp_path, samples):
@@ -253,4 +256,4 @@ def test_the_cli_says_where_an_interrupted_training_left_its_last_epoch(tmp_path
         main(["finetune", str(samples), "--from-scratch", "--out", str(tmp_path / "m.pt"), "--profile", "quick"])
     assert exit_.value.code == 130
     err = capsys.readouterr().err
-    assert "interrupted; the last finished epoch is in" in err and "m.partial.pt" in err and "m.pt was not written" in err
+    assert "interrupted before training ended" in err and "m.pt was not written" in err and "m.partial.pt" in err

@@ -113,16 +113,17 @@ def refuse_overwrite(path: Path, force: bool, option: str = "--out", suffix: str
 
     if suffix is not None and path.suffix != suffix:
         raise UserError(f"{option} {path}: expected a {suffix} file")
-    if path.is_dir():
-        raise UserError(f"{option} {path}: is a folder; expected a file path")
-    if path.exists() and not force:
-        raise UserError(f"{path} exists; pass --force to overwrite it (or choose another {option})")
-    folder = path.absolute().parent
-    while not folder.exists():
-        folder = folder.parent
-    if not folder.is_dir():
-        raise UserError(f"{option} {path}: {folder} is a file, not a folder")
-    try:
+    folder = path.parent
+    try:  # stat calls raise where a folder on the way cannot be searched (EACCES)
+        if path.is_dir():
+            raise UserError(f"{option} {path}: is a folder; expected a file path")
+        if path.exists() and not force:
+            raise UserError(f"{path} exists; pass --force to overwrite it (or choose another {option})")
+        folder = path.absolute().parent
+        while not folder.exists():
+            folder = folder.parent
+        if not folder.is_dir():
+            raise UserError(f"{option} {path}: {folder} is a file, not a folder")
         tempfile.TemporaryFile(dir=folder).close()
     except OSError as exc:
         raise UserError(f"{option} {path}: cannot write in {folder} ({exc.strerror or exc})") from None

@@ -52,9 +52,11 @@ def collect(
     if driver is not None:
         given = [name for name, value in (("--model", model), ("--pre-window", pre_window), ("--post-window", post_window)) if value is not None]
         if given:
-            raise UserError(f"{', '.join(given)} apply to a DAgger run (--trigger) only, not to --driver expert")
+            raise UserError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} to a DAgger run (--trigger) only, not to --driver expert")
     elif every is not None:
         raise UserError("--every applies to --driver expert only; a DAgger run keeps its takeover windows' frames")
+    elif trigger == "solvability" and pre_window is not None:
+        raise UserError("--pre-window applies to --trigger infraction only: a solvability-aware takeover keeps post-takeover frames only")
     expert = expert or ("pdm_lite" if driver else "rog")
     if (no_expansion or no_fov_alignment) and expert != "rog":
         raise UserError("--no-expansion / --no-fov-alignment apply to --expert rog only")

@@ -149,8 +149,8 @@ def actor_bicycle_step(x: float, y: float, yaw: float, speed: float, accel: floa
     ``(x, y, yaw, speed)`` [m, m, rad, m/s] after ``dt`` [s] at ``accel`` [m/s²] and front wheel angle
     ``steering`` [rad], wheelbase half the ``length`` [m]; the speed is not clamped (the caller stops a
     braking vehicle at zero). The world steps its background vehicles one by one with this (cheaper
-    than numpy on four numbers); :func:`actor_steps` is the same model over N actors and K frames
-    (tests pin the two together to the bit, and both to highway-env)."""
+    than numpy on four numbers); :func:`actor_steps` is the same model over N actors and K frames, in
+    the same order of operations (tests pin the two together, and both to highway-env)."""
     beta = math.atan(0.5 * math.tan(steering))
     direction = yaw + beta
     return (x + speed * math.cos(direction) * dt, y + speed * math.sin(direction) * dt,

@@ -9,7 +9,7 @@
 3. split train/validation by route (a deterministic function of the seed), so no route is in both;
 4. AdamW on the L1 imitation loss λ_geo·|geo − geo*| + λ_temp·|temp − temp*|, shuffled by a seeded
    ``torch.Generator``; at each epoch end the validation loss is computed and the state saved to
-   ``MODEL.partial.pt`` (:func:`partial_path_for`, with its log), so the file on disk is always the
+   ``MODEL.partial.pt`` (:func:`partial_path_for`, its log :func:`partial_log_path_for`), so the file on disk is always the
    last good state — and the checkpoint path itself only ever holds a finished run: the partial file
    is moved there when training ends (an interrupted run leaves nothing a stage would take for a model);
 5. a non-finite loss stops training with :class:`FinetuneError` (the last good state stays in the
@@ -86,8 +86,8 @@ class FinetuneConfig:
             raise ValueError("finetune needs at least one samples file")
         if self.from_scratch == (self.init is not None):
             raise ValueError("give exactly one of init (a checkpoint) and from_scratch")
-        if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
-            raise ValueError("epochs and batch_size must be >= 1 and lr > 0")
+        if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or (self.max_steps is not None and self.max_steps < 1):
+            raise ValueError("epochs, batch_size and max_steps must be >= 1 and lr > 0")
         if not 0.0 <= self.val_fraction < 1.0:
             raise ValueError("val_fraction must be in [0, 1)")
         if self.schedule not in ("constant", "cosine"):
@@ -118,6 +118,13 @@ def partial_path_for(checkpoint: Path) -> Path:
     finished epoch, moved to ``NAME.pt`` when the training ends."""
     checkpoint = Path(checkpoint)
     return checkpoint.with_name(checkpoint.stem + ".partial" + checkpoint.suffix)
+
+
+def partial_log_path_for(checkpoint: Path) -> Path:
+    """``data/models/NAME.pt`` → ``data/models/NAME.log.partial.parquet``: the log of the epochs in
+    :func:`partial_path_for` (not ``*.log.parquet``, which the report reads as a finished model's log)."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.with_name(checkpoint.stem + ".log.partial.parquet")
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -298,7 +305,7 @@ def run_finetune(
     def write_log(final: bool = False) -> pa.Table:
         # the final log also records the training's wall seconds (the report's cost estimate)
         extra = {"checkpoint": str(cfg.out)} | ({"train_wall_s": round(time.perf_counter() - t0, 2)} if final else {})
-        path = log_path if final else log_path_for(partial)
+        path = log_path if final else partial_log_path_for(cfg.out)
         write_table(path, log, "train_log", provenance | extra)
         return read_table(path, "train_log")
 
@@ -345,7 +352,7 @@ def run_finetune(
     # 6. the finished checkpoint and its log
     os.replace(partial, cfg.out)
     table = write_log(final=True)
-    log_path_for(partial).unlink(missing_ok=True)
+    partial_log_path_for(cfg.out).unlink(missing_ok=True)
     return FinetuneResult(
         checkpoint=cfg.out,
         log_path=log_path,

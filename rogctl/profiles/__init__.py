@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 
@@ -74,12 +75,12 @@ def profile_problems(profile: dict) -> list[str]:
             continue
         value = given[key]
         number = isinstance(value, (int, float)) and not isinstance(value, bool) and (kind is float or isinstance(value, int))
-        if not number or value < minimum:
+        if not number or not math.isfinite(value) or value < minimum:  # TOML has nan and inf
             what = "an integer" if kind is int else "a number"
             bound = "above 0" if minimum == POSITIVE else f"at least {minimum:g}"
             problems.append(f"{name}.{key} = {value!r}: expected {what} {bound}")
     for bench in ("train", "id", "long", "ood"):
         types = (table(f"benchmarks.{bench}") or {}).get("types")
-        if types is not None and (not isinstance(types, list) or not types or any(t not in SCENARIO_TYPES for t in types)):
+        if types is not None and (not isinstance(types, list) or not types or any(not isinstance(t, str) or t not in SCENARIO_TYPES for t in types)):
             problems.append(f"benchmarks.{bench}.types = {types!r}: expected a list of scenario types ({', '.join(SCENARIO_TYPES)})")
     return problems
