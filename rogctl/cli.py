@@ -73,8 +73,7 @@ def main(argv: list[str] | None = None) -> None:
     except (Abort, KeyboardInterrupt):
         result = 130
     if result == 130:  # typer returns Ctrl-C as exit code 130 in non-standalone mode
-        note = interrupt_note()
-        print(f"rogctl: {note}" if note.startswith("interrupted") else f"rogctl: interrupted; {note}", file=sys.stderr)
+        print(f"rogctl: {interrupt_note()}", file=sys.stderr)
     if isinstance(result, int) and result:
         sys.exit(result)
 

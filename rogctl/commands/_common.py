@@ -20,13 +20,13 @@ class UserError(Exception):
     """A user mistake: printed as one line, exit code 2, no traceback."""
 
 
-#: What ``rogctl`` says after Ctrl-C (``rogctl/cli.py``): true of every command (outputs are written
-#: atomically), until a command that knows more says so (:func:`on_interrupt`).
-_interrupt_note = ["nothing was left half-written"]
+#: What ``rogctl`` says after Ctrl-C (``rogctl/cli.py``, after ``rogctl: ``): true of every command
+#: (outputs are written atomically), until a command that knows more says so (:func:`on_interrupt`).
+_interrupt_note = ["interrupted; nothing was left half-written"]
 
 
 def on_interrupt(note: str) -> None:
-    """Say ``note`` (what an interrupt leaves behind) if this command is interrupted."""
+    """Say ``note`` (that it was interrupted and what that leaves behind) if this command is interrupted."""
     _interrupt_note[0] = note
 
 
@@ -155,7 +155,7 @@ def start_route_workers(workers: int | None, backend: str) -> None:
     its inputs and estimates the routes' costs, and every worker forks from it warm."""
     from rogctl.core.parallel import start_worker_server_for
 
-    on_interrupt("finished routes are kept and a rerun resumes")
+    on_interrupt("interrupted; finished routes are kept and a rerun resumes")
     start_worker_server_for(backend, workers)
 
 

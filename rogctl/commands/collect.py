@@ -86,7 +86,8 @@ def collect(
         from rogctl.core.triggers import TriggerConfig
 
         load_checkpoint(model)  # refuse a bad checkpoint before any work
-        cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(pre_window=40 if pre_window is None else pre_window, post_window=post_window or 40), **common)
+        windows = {name: value for name, value in (("pre_window", pre_window), ("post_window", post_window)) if value is not None}  # else TriggerConfig's
+        cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(**windows), **common)
         run, label = run_collect_dagger, f"{trigger} takeovers, {model.stem} + {expert}"
     total = len(benchmark_routes(benchmark, prof) if trigger is None else dagger_routes(benchmark, prof))
     with route_progress("collect", label, total, out, "samples") as on_route:

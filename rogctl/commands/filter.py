@@ -8,10 +8,6 @@ import typer
 
 from rogctl.commands._common import UserError, command_line, console, refuse_nonfinite_features, refuse_overwrite, titled_table
 
-#: The speeds the stuck rules average over an event: one NaN would make its mean NaN, and the event
-#: would never count as stuck (NaN < x is false), without a word.
-RULE_SPEEDS = ("ego_speed",)
-
 
 def filter_cmd(
     inputs: list[Path] = typer.Argument(..., help="samples Parquet files from `rogctl collect --trigger ...`."),
@@ -49,10 +45,11 @@ def filter_cmd(
 
 
 def refuse_nonfinite_speeds(df, source: str) -> None:
-    """Refuse samples with a NaN/inf ego speed (:data:`RULE_SPEEDS`), counted, before the rules run."""
+    """Refuse samples with a NaN/inf ego speed, counted, before the rules run: the stuck rules average
+    it over an event, and one NaN would make the mean NaN and the event never stuck (NaN < x is false)."""
     import polars as pl
 
-    bad = df.select(sum(~pl.col(c).is_finite().fill_null(False) for c in RULE_SPEEDS) > 0).to_series().sum()
+    bad = df.select((~pl.col("ego_speed").is_finite()).fill_null(False).sum()).item()
     if bad:
         raise UserError(f"{source}: {bad} of {df.height} samples have a NaN/inf ego_speed, which the stuck rules average; fix the collection that wrote them")
 
