@@ -192,6 +192,29 @@ def test_leaving_the_road_is_outside_lanes():
     assert len(started) == 1 and outside[0].frame == started[0] < world.frame  # stamped when it began
 
 
+def test_on_route_lanes_is_within_half_a_width_plus_margin_of_an_admissible_lane_driving_along_it():
+    from highway_env.road.lane import CircularLane, StraightLane
+    from highway_env.road.road import RoadNetwork
+
+    from rogctl.core.sim.lanes import on_route_lanes
+
+    net = RoadNetwork()
+    net.add_lane("a", "b", StraightLane([0.0, 0.0], [100.0, 0.0], width=4.0))  # road 0
+    net.add_lane("b", "c", StraightLane([100.0, 0.0], [200.0, 0.0], width=4.0))  # road 1
+    net.add_lane("c", "d", CircularLane([200.0, 50.0], 50.0, -np.pi / 2, 0.0, width=4.0))  # road 2, turning left
+    roads = [("a", "b"), ("b", "c"), ("c", "d")]
+    points = np.array([[50.0, 2.49], [50.0, -2.51], [100.9, 0.0], [101.1, 0.0], [150.0, 0.0], [50.0, 0.0], [250.0, 50.0], [250.0, 50.0]])
+    only_road_0 = np.zeros((1, len(points)), dtype=np.int64)
+    ok = on_route_lanes(net, roads, only_road_0, points, margin_m=0.5)
+    # 2 + 0.5 m across; 1 m past the lane's end; a point on the next road is not on road 0
+    assert ok.tolist()[:5] == [True, False, True, False, False]
+    around = np.array([[0] * 8, [1, 1, 1, 1, 1, 1, 2, 2]])  # road 0 and the road further along the route
+    yaw = np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi, np.pi / 2, -np.pi / 2])
+    assert on_route_lanes(net, roads, around, points, 0.5).tolist() == [True, False, True, True, True, True, True, True]
+    # against the lane direction is not along it: the circle's end heads north (+y)
+    assert on_route_lanes(net, roads, around, points, 0.5, yaw).tolist() == [True, False, True, True, True, False, True, False]
+
+
 def test_standing_still_for_60_s_blocks_the_agent_at_frame_1200():
     b = _straight_scene(lanes=1, length=1000.0)  # an 800 m route: a 120 s budget
     world = b.build([RouteLeg(("a", "b", 0), 50.0, 850.0)], 0.0, SceneMeta("test", "base", 0, "-"))

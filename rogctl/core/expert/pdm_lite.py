@@ -46,7 +46,7 @@ from rogctl.core.rollout import (
     rollout_from_states,
 )
 from rogctl.core.sim.actors import ActorArrays, ActorKind
-from rogctl.core.sim.lanes import lane_coordinates
+from rogctl.core.sim.lanes import lane_coordinates, within_lane
 from rogctl.core.sim.route import ROUTE_SPACING_M
 from rogctl.core.sim.traffic_lights import Signal
 
@@ -204,7 +204,7 @@ def flow_speed(world, actors: ActorArrays, config: PDMLiteConfig) -> float:
     for lane in world.road.network.graph[_from][_to]:
         s, lat = lane_coordinates(lane, xy)
         along = np.cos(yaw - lane.heading_at(np.clip(s, 0.0, lane.length)))  # highway-env lanes take arrays
-        on_road |= (np.abs(lat) <= lane.width_at(0.0) / 2) & (s >= 0.0) & (s <= lane.length) & (along > 0.0)
+        on_road |= within_lane(lane, s, lat) & (along > 0.0)
     return float(actors.speed[cand][on_road].mean()) if on_road.any() else float("inf")
 
 

@@ -47,7 +47,7 @@ from rogctl.core.geometry import Box, arc_length, as_complex, path_headings, poi
 from rogctl.core.kinematics import EGO_PARAMS, EgoParams, State
 from rogctl.core.rollout import ActorRollout, EgoRollout, collision_table, rollout_from_states, rollout_to_collision
 from rogctl.core.sim.fov import FOV, FieldOfView, in_fov
-from rogctl.core.sim.lanes import lane_coordinates
+from rogctl.core.sim.lanes import on_route_lanes
 from rogctl.core.sim.route import ROUTE_SPACING_M, cosine_ease
 from rogctl.core.ttc import rttc_from_frame
 
@@ -84,18 +84,10 @@ def lane_valid(world, route_i0: int, shifted: np.ndarray, weights: np.ndarray, c
     if D == 0 or len(moved) == 0:
         return np.ones(D, dtype=bool)
     route = world.route
-    pts = shifted[:, moved].reshape(-1, 2)
     look = int(round(config.lane_lookaround_m / ROUTE_SPACING_M))
     ridx = np.clip(route_i0 + moved[None, :] + np.array([-look, 0, look])[:, None], 0, len(route.s) - 1)
-    roads_at = route.road[ridx]  # (3, K)
-    ok = np.zeros(pts.shape[0], dtype=bool)
-    for road_id in np.unique(roads_at):
-        admissible = np.tile((roads_at == road_id).any(0), D)
-        _from, _to = route.roads[int(road_id)]
-        for lane in world.road.network.graph[_from][_to]:
-            s, lat = lane_coordinates(lane, pts)
-            inside = (np.abs(lat) <= lane.width_at(0.0) / 2 + config.lane_margin_m) & (s >= -1.0) & (s <= lane.length + 1.0)
-            ok |= inside & admissible
+    roads_at = np.tile(route.road[ridx], D)  # (3, D·K): the roads around each point, for every candidate
+    ok = on_route_lanes(world.road.network, route.roads, roads_at, shifted[:, moved].reshape(-1, 2), config.lane_margin_m)
     return ok.reshape(D, -1).all(1)
 
 

@@ -107,6 +107,46 @@ def on_lane_mask(lane: AbstractLane, s: np.ndarray, lat: np.ndarray, margin: flo
     )
 
 
+def within_lane(lane: AbstractLane, s, lat, lateral_margin_m: float = 0.0, longitudinal_margin_m: float = 0.0):
+    """Whether lane coordinates ``(s, lat)`` (arrays or numbers, :func:`lane_coordinates`) lie within
+    ``w/2 + lateral_margin_m`` of the lane's centre line and ``longitudinal_margin_m`` of its ends
+    (closed intervals; constant-width lanes, true of ours). The one test of "on a lane" of the outside-
+    lanes rule, Alg. 2's lane validity and PDM-Lite's traffic flow; highway-env's own ``on_lane`` (its
+    neighbour search) is :func:`on_lane_mask`, and the lane a point belongs to is :class:`LaneLocator`'s."""
+    return (
+        (np.abs(lat) <= lane.width_at(0.0) / 2 + lateral_margin_m)
+        & (s >= -longitudinal_margin_m)
+        & (s <= lane.length + longitudinal_margin_m)
+    )
+
+
+#: How far past a lane's ends a point still counts as on it for :func:`on_route_lanes` [m].
+ROUTE_LANE_END_SLACK_M = 1.0
+
+
+def on_route_lanes(network: RoadNetwork, roads: list, roads_at: np.ndarray, points: np.ndarray, margin_m: float,
+                   yaw: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """``(M,)`` bool: each of ``points (M, 2)`` lies within w/2 + ``margin_m`` of a lane (and 1 m of its
+    ends) of one of its admissible roads — the route's roads ``roads_at (R, M)`` (ids into ``roads``,
+    the route's ``(from, to)`` pairs) at R places around the point along the route. With headings
+    ``yaw (M,)`` [rad], a point also has to drive along that lane, not against it.
+
+    The one test behind the outside-lanes rule (the ego centre, ``World``) and Alg. 2's lane validity
+    (every candidate path point, ``expert/rog.py``): one vectorized pass per lane of the few roads."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    ok = np.zeros(len(points), dtype=bool)
+    for road_id in np.unique(roads_at):
+        admissible = (roads_at == road_id).any(0)
+        _from, _to = roads[int(road_id)]
+        for lane in network.graph[_from][_to]:
+            s, lat = lane_coordinates(lane, points)
+            inside = within_lane(lane, s, lat, margin_m, ROUTE_LANE_END_SLACK_M) & admissible
+            if yaw is not None and inside.any():
+                inside &= np.cos(yaw - lane.heading_at(s)) > 0.0
+            ok |= inside
+    return ok
+
+
 class LaneLocator:
     """Closest-lane lookup that tries the current lane, its neighbours and successors before a full scan.
 

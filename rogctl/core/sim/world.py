@@ -24,7 +24,7 @@ from rogctl.core.sim.infractions import (
     collision_events,
     route_time_budget_s,
 )
-from rogctl.core.sim.lanes import lane_coordinates
+from rogctl.core.sim.lanes import on_route_lanes
 from rogctl.core.sim.road import FastRoad
 from rogctl.core.sim.route import Route
 from rogctl.core.sim.traffic_lights import Signal, SignalController, TrafficLight
@@ -337,18 +337,10 @@ class World:
 
     def _on_route_road(self, xy: np.ndarray, yaw: float) -> bool:
         """Is the ego centre within w/2 + margin of a lane of the route's road here (or the roads just
-        before/after it), driving along it?"""
+        before/after it), driving along it? (:func:`~rogctl.core.sim.lanes.on_route_lanes`)"""
         idx = self.route.index_at([self.progress_s - 5.0, self.progress_s, self.progress_s + 5.0])
-        margin = self.config.rules.outside_margin_m
-        for road_id in dict.fromkeys(self.route.road[idx].tolist()):
-            _from, _to = self.route.roads[road_id]
-            for lane in self.road.network.graph[_from][_to]:
-                s, lat = lane_coordinates(lane, xy[None])
-                if -1.0 <= s[0] <= lane.length + 1.0 and abs(lat[0]) <= lane.width_at(s[0]) / 2 + margin:
-                    heading = lane.heading_at(s[0])
-                    if np.cos(yaw - heading) > 0.0:  # against the lane direction counts as outside
-                        return True
-        return False
+        roads_at = self.route.road[idx][:, None]  # (3, 1)
+        return bool(on_route_lanes(self.road.network, self.route.roads, roads_at, xy, self.config.rules.outside_margin_m, yaw)[0])
 
     def _lights_on_route(self) -> list[tuple[TrafficLight, float]]:
         out = []
