@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rogctl.core import metrics
+from rogctl.core.evaluate import score_route
 from rogctl.core.metrics import (
     INFRACTION_TYPES,
     ComfortLimits,
@@ -26,6 +29,8 @@ from rogctl.core.metrics import (
     success_rate,
     summarize,
 )
+from rogctl.core.sim.benchmarks import RouteSpec
+from rogctl.core.sim.infractions import InfractionEvent
 
 DT = 0.05  # s, one frame at 20 Hz
 
@@ -155,6 +160,19 @@ def test_efficiency_is_mean_ratio_over_checkpoints():
     assert efficiency(ego, bg) == pytest.approx(75.0)
 
 
+def test_efficiency_averages_per_checkpoint_ratios_not_the_ratio_of_means():
+    ego = np.concatenate([np.full(100, 5.0), np.full(100, 3.0)])
+    bg = np.concatenate([np.full(100, 10.0), np.full(100, 4.0)])
+    # 2 chunks of 100 frames: (5/10 + 3/4) / 2 = 62.5 %, not mean(ego)/mean(bg) = 4/7 = 57.14 %
+    assert efficiency(ego, bg, n=2) == pytest.approx(62.5)
+    assert efficiency(ego, bg) == pytest.approx(62.5)  # n=20: 10 chunks at 50 %, 10 at 75 %
+    # n=3: edges (k·200)//3 = 0, 66, 133, 200. Chunk 1 (frames 66..132) straddles the change: frames
+    # 66..99 (34) at 5 vs 10, frames 100..132 (33) at 3 vs 4 -> ratio of that chunk's means
+    # (34·5 + 33·3) / (34·10 + 33·4) = 269/472 (not the mean of per-frame ratios).
+    expected = (0.5 + 269.0 / 472.0 + 0.75) / 3 * 100.0
+    assert efficiency(ego, bg, n=3) == pytest.approx(expected)
+
+
 def test_efficiency_skips_checkpoints_with_stopped_background():
     ego = np.concatenate([np.full(100, 5.0), np.full(100, 3.0)])
     bg = np.concatenate([np.full(100, 10.0), np.zeros(100)])
@@ -201,7 +219,13 @@ def test_single_hard_brake_fails_only_its_chunks():
     v = 20.0 + np.cumsum(accel) * DT
     x = np.cumsum(v) * DT
     score = comfort(x, np.zeros(n), np.zeros(n), dt=DT)
-    assert 50.0 < score < 100.0
+    # Derivation (SG window 7, order 2): the 2nd-derivative weights (j²−4)/(42·dt²), j = −3..3, equal the
+    # central 2nd difference [1, −2, 1]/dt² convolved with w = (5, 10, 12, 10, 5)/42. The central 2nd
+    # difference of x at frame k is accel[k+1], so the smoothed accel at k = Σ_m w_m·accel[k+1+m]:
+    # nonzero only for frames 97..110, and −8·(27/42) = −5.14 < −4.05 at frame 99 (and 100..108, down
+    # to −8). The jerks (SG 1st derivative, ±3 frames) spread the disturbance to frames 94..113 at most.
+    # So chunk 4 (frames 80..99) and chunk 5 (100..119) fail, the other 8 of 10 pass: 8/10 = 80 %.
+    assert score == pytest.approx(80.0)
 
 
 def test_comfort_needs_a_savgol_window_of_frames():
@@ -210,6 +234,28 @@ def test_comfort_needs_a_savgol_window_of_frames():
 
 
 # --- bootstrap ------------------------------------------------------------------------------------------
+def _reference_interval(values, seed: int, n_boot: int = 2000, level: float = 0.95) -> tuple[float, float]:
+    """Percentile bootstrap of the mean written out by hand, for comparison with ``bootstrap_ci``.
+
+    Same random stream as the module (one ``default_rng(seed)``, one ``integers(0, N, (n_boot, N))``
+    draw of route indices), but the means as explicit sums and the percentiles from the sorted
+    resamples by linear interpolation between order statistics (position (B − 1)·q), with no clamping.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    n = v.shape[0]
+    idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+    boots = np.sort(v[idx].sum(axis=1) / n)
+
+    def percentile(q: float) -> float:
+        h = (n_boot - 1) * q
+        k = int(math.floor(h))
+        upper = boots[min(k + 1, n_boot - 1)]
+        return float(boots[k] + (h - k) * (upper - boots[k]))
+
+    alpha = (1.0 - level) / 2.0
+    return percentile(alpha), percentile(1.0 - alpha)
+
+
 def test_bootstrap_ci_contains_mean_and_narrows_with_n():
     rng = np.random.default_rng(1)
     small = rng.normal(50.0, 20.0, size=20)
@@ -217,8 +263,15 @@ def test_bootstrap_ci_contains_mean_and_narrows_with_n():
     m_s, lo_s, hi_s = bootstrap_ci(small, seed=3)
     m_l, lo_l, hi_l = bootstrap_ci(large, seed=3)
     assert lo_s <= m_s <= hi_s and lo_l <= m_l <= hi_l
-    assert m_s == pytest.approx(small.mean())
-    assert (hi_l - lo_l) < (hi_s - lo_s) / 3  # width ~ 1/sqrt(N): 10x the routes, ~1/10 the width
+    assert m_s == pytest.approx(small.mean()) and m_l == pytest.approx(large.mean())
+    # the bounds are the plain percentile interval of the resampled means (no clamping kicked in)
+    assert (lo_s, hi_s) == pytest.approx(_reference_interval(small, seed=3), rel=1e-12, abs=1e-9)
+    assert (lo_l, hi_l) == pytest.approx(_reference_interval(large, seed=3), rel=1e-12, abs=1e-9)
+    assert lo_s < m_s < hi_s and lo_l < m_l < hi_l  # a non-degenerate sample gives a non-degenerate CI
+    assert (hi_l - lo_l) < (hi_s - lo_s) / 3  # width ~ 1/sqrt(N): 100x the routes, ~1/10 the width
+    # large N: the bootstrap distribution of the mean is ~ normal with sd = sd(sample)/√N (plug-in sd,
+    # ddof=0), so the 95 % interval is ~ 2·1.96·sd/√N wide (~1.75 here); 2000 resamples pin it to ~2 %
+    assert (hi_l - lo_l) == pytest.approx(2 * 1.96 * large.std() / math.sqrt(large.size), rel=0.1)
 
 
 def test_bootstrap_ci_is_deterministic_given_seed():
@@ -235,8 +288,13 @@ def test_bootstrap_ci_degenerate_sizes():
 
 @settings(max_examples=25, deadline=None)
 @given(st.lists(st.floats(0.0, 100.0), min_size=1, max_size=40), st.integers(0, 2**31))
-def test_bootstrap_ci_always_brackets_the_mean(values, seed):
+def test_bootstrap_ci_is_the_percentile_interval_of_resampled_means(values, seed):
     mean, lo, hi = bootstrap_ci(np.array(values), n_boot=200, seed=seed)
+    assert mean == pytest.approx(np.mean(values), abs=1e-9)
+    # the bounds are the reference percentile interval; the module's clamp onto the mean may only
+    # move them by float noise (values <= 100, so 1e-7 is far above rounding and far below any gap)
+    ref_lo, ref_hi = _reference_interval(values, seed, n_boot=200)
+    assert lo == pytest.approx(ref_lo, abs=1e-7) and hi == pytest.approx(ref_hi, abs=1e-7)
     assert lo <= mean <= hi
     assert min(values) - 1e-9 <= lo and hi <= max(values) + 1e-9
 
@@ -252,6 +310,10 @@ def test_paired_diff_detects_consistent_improvement_that_unpaired_cis_miss():
     a = difficulty + 2.0
     mean, lo, hi = paired_bootstrap_diff(a, difficulty, seed=0)
     assert mean == pytest.approx(2.0) and lo == pytest.approx(2.0) and hi == pytest.approx(2.0)
+    noisy = a + rng.normal(0.0, 1.0, size=40)  # a paired diff with spread: compare with the reference
+    mean_n, lo_n, hi_n = paired_bootstrap_diff(noisy, difficulty, seed=4)
+    assert mean_n == pytest.approx(np.mean(noisy - difficulty))
+    assert (lo_n, hi_n) == pytest.approx(_reference_interval(noisy - difficulty, seed=4), abs=1e-9)
     _, lo_a, _ = bootstrap_ci(a, seed=0)
     _, _, hi_b = bootstrap_ci(difficulty, seed=0)
     assert lo_a < hi_b  # the unpaired intervals overlap
@@ -296,15 +358,129 @@ def test_summarize_reports_mean_ci_and_route_count(n_routes):
     if n_routes:
         assert out["ds_mean"] == pytest.approx(ds.mean())
         assert out["sr_mean"] == pytest.approx(success.mean() * 100.0)
-        for k in ("ds", "sr", "rc"):
+        for k, values in (("ds", ds), ("sr", success * 100.0), ("rc", rc)):
             assert out[f"{k}_lo"] <= out[f"{k}_mean"] <= out[f"{k}_hi"]
+            if n_routes == 1:  # a single route: zero-width interval at its value
+                assert out[f"{k}_lo"] == out[f"{k}_hi"] == pytest.approx(values[0])
+            else:  # every CI is the seed-0, 2000-resample percentile interval of its own values
+                ref = _reference_interval(values, seed=0)
+                assert (out[f"{k}_lo"], out[f"{k}_hi"]) == pytest.approx(ref, abs=1e-9)
     else:
         assert math.isnan(out["ds_mean"])
 
 
 def test_module_uses_no_global_rng():
-    np.random.seed(123)
-    first = bootstrap_ci(np.arange(10.0), seed=0)
-    np.random.seed(456)
-    assert bootstrap_ci(np.arange(10.0), seed=0) == first
+    values = np.random.default_rng(5).uniform(0.0, 100.0, size=30)
+    saved = np.random.get_state()
+    try:
+        first = bootstrap_ci(values, seed=0)
+        first_diff = paired_bootstrap_diff(values, values[::-1], seed=0)
+        # any draw from numpy's legacy global generator would have advanced its state
+        after = np.random.get_state()
+        assert after[0] == saved[0] and np.array_equal(after[1], saved[1]) and after[2:] == saved[2:]
+        np.random.random(777)  # move the global stream on (drawing, not seeding; restored below)
+        assert bootstrap_ci(values, seed=0) == first
+        assert paired_bootstrap_diff(values, values[::-1], seed=0) == first_diff
+    finally:
+        np.random.set_state(saved)
     assert metrics.INFRACTION_TYPES[-1] == "min_speed"
+
+
+# --- one route's row as evaluate.score_route assembles it ------------------------------------------------
+def _spec(benchmark: str) -> RouteSpec:
+    return RouteSpec(f"{benchmark}_cut_in_0", benchmark, benchmark, "cut_in", "base", 3, "Emergency Brake", "")
+
+
+def _finished_world(speed, background, traffic, progress, events, *, length_m, rc, driven_m, outside_m, end_reason):
+    """A stand-in for a finished ``World``: just the attributes ``score_route`` reads. The ego drives a
+    straight line at a constant 10 m/s (comfortable); ``speed`` is the logged speed column only."""
+    t = len(speed)
+    state = np.zeros((t, 4))
+    state[:, 0] = 10.0 * DT * np.arange(1, t + 1)
+    state[:, 3] = speed
+    log = {
+        "state": state,
+        "background_speed": np.asarray(background, dtype=np.float64),
+        "traffic_speed": np.asarray(traffic, dtype=np.float64),
+        "progress_m": np.asarray(progress, dtype=np.float64),
+    }
+    return SimpleNamespace(
+        log=SimpleNamespace(arrays=lambda: log), events=list(events), route=SimpleNamespace(length_m=length_m),
+        rc_pct=rc, outside_m=outside_m, driven_m=driven_m, config=SimpleNamespace(dt_s=DT), frame=t,
+        end_reason=end_reason,
+    )
+
+
+def test_score_route_collision_and_off_lane_driving():
+    t = 200
+    speed = np.concatenate([np.full(100, 5.0), np.full(100, 8.0)])
+    background = np.concatenate([np.full(100, 10.0), np.full(100, np.nan)])  # no moving traffic near later
+    events = [InfractionEvent(40, "collision_vehicle", 7, 4.5), InfractionEvent(120, "outside_lanes", -1, 30.0)]
+    world = _finished_world(speed, background, background, np.linspace(0.0, 160.0, t), events,
+                            length_m=200.0, rc=80.0, driven_m=200.0, outside_m=30.0, end_reason="frame_cap")
+    frames = [(0, 5.0, math.inf, 1.5, "driver"), (1, 5.0, 2.0, math.inf, "driver")]
+    out = score_route(world, _spec("id"), "rog", frames, wall_s=1.25)
+    (row,) = out["routes"]
+    assert row["n_collision_vehicle"] == 1 and row["n_outside_lanes"] == 1
+    assert all(row[f"n_{k}"] == 0 for k in INFRACTION_TYPES if k not in ("collision_vehicle", "outside_lanes"))
+    # P = 0.60 (one vehicle collision) × (1 − 30 m off-lane / 200 m driven) = 0.6 · 0.85 = 0.51
+    assert row["penalty"] == pytest.approx(0.51)
+    assert row["ds"] == pytest.approx(80.0 * 0.51)  # DS = RC × P = 40.8
+    assert row["success"] is False and row["rc"] == 80.0
+    # efficiency over the frames with moving traffic only: 100 frames at 5 vs 10 m/s -> 50 %
+    assert row["efficiency"] == pytest.approx(50.0)
+    assert row["comfort"] == 100.0  # straight line at constant speed
+    assert (row["outside_lanes_m"], row["driven_m"], row["frames"], row["end_reason"]) == (30.0, 200.0, 200, "frame_cap")
+    assert (row["route_id"], row["benchmark"], row["driver"], row["wall_s"]) == ("id_cut_in_0", "id", "rog", 1.25)
+    assert out["events"] == [
+        {"route_id": "id_cut_in_0", "driver": "rog", "frame": 40, "type": "collision_vehicle", "actor_id": 7, "value": 4.5},
+        {"route_id": "id_cut_in_0", "driver": "rog", "frame": 120, "type": "outside_lanes", "actor_id": None, "value": 30.0},
+    ]
+    assert [f["ttc"] for f in out["frames"]] == [math.inf, 2.0] and out["frames"][1]["frame"] == 1
+
+
+def test_score_route_clean_completed_route_succeeds():
+    t = 100
+    world = _finished_world(np.full(t, 6.0), np.full(t, 8.0), np.full(t, 8.0), np.linspace(0.0, 100.0, t), [],
+                            length_m=100.0, rc=100.0, driven_m=100.0, outside_m=0.0, end_reason="completed")
+    (row,) = score_route(world, _spec("id"), "pdm_lite", [], 0.0)["routes"]
+    assert row["penalty"] == 1.0 and row["ds"] == pytest.approx(100.0) and row["success"] is True
+    assert row["efficiency"] == pytest.approx(75.0)  # 6 / 8 in every chunk
+
+
+def _slow_long_route():
+    # 1 m of progress per frame along 400 m: checkpoints close at log rows 101, 202, 303 and 400 (the end,
+    # progress 399 > 95 % of 400), as in test_min_speed_checkpoints_close_a_quarter_of_the_route_apart.
+    t = 400
+    speed = np.concatenate([np.full(101, 5.0), np.full(101, 10.0), np.full(101, 8.0), np.full(97, 6.0)])
+    traffic = np.full(t, 10.0)  # every vehicle near, stopped ones too: LB2 min speed's reference
+    background = np.full(t, 20.0)  # moving vehicles only: efficiency's reference
+    return _finished_world(speed, background, traffic, np.arange(400.0), [],
+                           length_m=400.0, rc=100.0, driven_m=400.0, outside_m=0.0, end_reason="completed")
+
+
+def test_score_route_long_benchmark_min_speed_penalty_applied_once():
+    out = score_route(_slow_long_route(), _spec("long"), "rog", [], 0.0)
+    (row,) = out["routes"]
+    # checkpoint pcts vs traffic 10 m/s: 50, 100, 80, 60 -> three below 100 %, logged at the frame that
+    # closed them (log row i is frame i + 1; the final one at the last frame, 400)
+    assert [(e["frame"], e["type"], e["value"]) for e in out["events"]] == [
+        (102, "min_speed", 50.0), (304, "min_speed", 80.0), (400, "min_speed", 60.0)
+    ]
+    assert all(e["actor_id"] is None for e in out["events"])
+    assert row["n_min_speed"] == 3
+    # P = (0.7 + 0.3·0.5)(0.7 + 0.3·0.8)(0.7 + 0.3·0.6) = 0.85 · 0.94 · 0.88 = 0.70312 (once, not squared)
+    assert row["penalty"] == pytest.approx(0.85 * 0.94 * 0.88)
+    assert row["ds"] == pytest.approx(100.0 * 0.70312)
+    assert row["success"] is True  # complete, and min speed is the one infraction success ignores
+    # efficiency vs the 20 m/s moving traffic: 20 equal chunks and a constant background, so the mean of
+    # chunk ratios is mean(ego)/20 = (101·5 + 101·10 + 101·8 + 97·6)/400/20 = 7.2625/20 = 36.3125 %
+    assert row["efficiency"] == pytest.approx(36.3125)
+
+
+def test_score_route_min_speed_only_on_the_long_benchmark():
+    spec = dataclasses.replace(_spec("long"), benchmark="id")
+    out = score_route(_slow_long_route(), spec, "rog", [], 0.0)
+    (row,) = out["routes"]
+    assert out["events"] == [] and row["n_min_speed"] == 0
+    assert row["penalty"] == 1.0 and row["ds"] == pytest.approx(100.0) and row["success"] is True
