@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import pickle
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -132,16 +133,40 @@ def test_model_outputs_geo_and_temp_in_metres(batch):
     with torch.inference_mode():
         geo, temp = model(obs)
     assert geo.shape == temp.shape == (batch, 10, 2)
+    # the heads predict waypoints / output_scale_m: the same weights (same seed; the scale is not a
+    # parameter) at scale 1 m give the raw head output, so scale 10 m (TINY's default) is exactly 10 ×
+    assert TINY.output_scale_m == 10.0
+    unit = build_model(replace(TINY, output_scale_m=1.0), FeaturizerConfig(), seed=0).eval()
+    with torch.inference_mode():
+        geo_1, temp_1 = unit(obs)
+    assert torch.equal(geo, geo_1 * 10.0) and torch.equal(temp, temp_1 * 10.0)
+    if batch:
+        assert (geo_1 != 0).any() and (temp_1 != 0).any() and not torch.equal(geo_1, temp_1)  # two different heads
 
 
 def test_padding_actors_do_not_change_the_output():
+    """Invalid actor tokens are masked as keys: garbage in them changes neither head. Row 0 of the
+    batch uses two actors, so trimming keeps column 1 and row 1's garbage reaches the encoder."""
     model = build_model(TINY, FeaturizerConfig(), seed=0).eval()
-    base = featurize_simple(actors([(12.0, 0.0)]))
-    garbage = base.copy()
-    garbage[ACTOR_FEATURES : 2 * ACTOR_FEATURES - 1] = 7.0  # second token: invalid but not zero
+    two = featurize_simple(actors([(12.0, 0.0), (25.0, 1.0)]))
+    clean = featurize_simple(actors([(12.0, 0.0)]))
+    garbage = clean.copy()
+    tokens = garbage[: 16 * ACTOR_FEATURES].reshape(16, ACTOR_FEATURES)  # a view
+    tokens[1:, : ActorFeature.VALID] = 7.0  # every padding token: invalid but not zero
+    assert split_obs(garbage[None]).actor_valid[0].tolist() == [True] + [False] * 15
+    obs = torch.from_numpy(np.stack([two, garbage, clean]))
+    for trim in (True, False):  # untrimmed, all 15 garbage tokens reach the encoder
+        model.trim_padding = trim
+        with torch.inference_mode():
+            geo, temp = model(obs)
+        torch.testing.assert_close(geo[1], geo[2])
+        torch.testing.assert_close(temp[1], temp[2])
+    # and a batch of the clean row alone (trimmed to one actor column) plans the same
+    model.trim_padding = True
     with torch.inference_mode():
-        a = model(torch.from_numpy(np.stack([base, garbage])))
-    torch.testing.assert_close(a[0][0], a[0][1])
+        alone = model(torch.from_numpy(clean[None]))
+    torch.testing.assert_close(alone[0][0], geo[1])
+    torch.testing.assert_close(alone[1][0], temp[1])
 
 
 def test_seeded_build_is_reproducible_and_leaves_the_global_rng_alone():
@@ -249,9 +274,33 @@ def test_student_drives_a_world_for_50_frames(tmp_path):
 
 def test_student_driver_restores_the_callers_thread_count(tmp_path):
     _, path = _saved(tmp_path)
-    before = torch.get_num_threads()
-    StudentDriver(path, torch_threads=1).plan(featurize_simple())
-    assert torch.get_num_threads() == before
+    original = torch.get_num_threads()
+
+    def spied(driver, seen, fail=False):
+        driver.load()
+        real = driver._forward
+
+        def forward(obs):
+            seen.append(torch.get_num_threads())
+            if fail:
+                raise RuntimeError("forward failed")
+            return real(obs)
+
+        driver._forward = forward
+        return driver
+
+    try:
+        torch.set_num_threads(3)
+        for threads, inside in [(1, 1), (2, 2), (3, 3), (None, 3)]:  # None leaves torch alone
+            seen: list[int] = []
+            spied(StudentDriver(path, torch_threads=threads, trace=False), seen).plan(featurize_simple())
+            assert seen == [inside] and torch.get_num_threads() == 3
+        seen = []
+        with pytest.raises(RuntimeError, match="forward failed"):  # restored when the forward raises, too
+            spied(StudentDriver(path, torch_threads=1, trace=False), seen, fail=True).plan(featurize_simple())
+        assert seen == [1] and torch.get_num_threads() == 3
+    finally:
+        torch.set_num_threads(original)
 
 
 def test_student_model_class_is_what_load_returns(tmp_path):

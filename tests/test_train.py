@@ -106,6 +106,44 @@ def test_training_reduces_the_loss_and_writes_the_log_next_to_the_checkpoint(tmp
     assert header["provenance"]["seeds"] == {"finetune": 7} and header["provenance"]["epoch"] == 5
 
 
+def _applied_lrs(monkeypatch) -> list[float]:
+    """The learning rate AdamW actually steps with, one entry per optimiser step."""
+    applied: list[float] = []
+    real_step = torch.optim.AdamW.step
+
+    def step(self, *args, **kwargs):
+        applied.append(self.param_groups[0]["lr"])
+        return real_step(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.optim.AdamW, "step", step)
+    return applied
+
+
+def test_constant_schedule_logs_and_applies_the_configured_lr(tmp_path, samples, monkeypatch):
+    applied = _applied_lrs(monkeypatch)
+    result = run_finetune(scratch(tmp_path, samples, lr=3e-4))
+    lr = read_table(result.log_path, "train_log").column("lr").to_pylist()
+    assert len(lr) == result.steps > 1 and lr == [3e-4] * result.steps and applied == lr
+
+
+def test_cosine_schedule_decays_from_lr_towards_zero_over_the_run(tmp_path, samples, monkeypatch):
+    # logged step s (1-based) trained with 0.5 · lr · (1 + cos(π · (s − 1) / total)): no warm-up, no floor
+    applied = _applied_lrs(monkeypatch)
+    result = run_finetune(scratch(tmp_path, samples, "cos.pt", schedule="cosine", epochs=2))
+    log = read_table(result.log_path, "train_log").to_pydict()
+    total = result.steps
+    assert log["step"] == list(range(1, total + 1)) and total == 2 * math.ceil(result.n_train / 24) and total % 2 == 0
+    expected = [0.5e-3 * (1.0 + math.cos(math.pi * (s - 1) / total)) for s in log["step"]]
+    assert log["lr"] == pytest.approx(expected, rel=1e-12, abs=1e-18) and applied == log["lr"]
+    assert log["lr"][0] == 1e-3 and log["lr"][total // 2] == pytest.approx(0.5e-3, rel=1e-12)  # cos 0 = 1, cos π/2 = 0
+    assert np.all(np.diff(log["lr"]) < 0) and log["lr"][-1] > 0.0
+    # max_steps shortens the run and the decay with it: total 3 → lr · (1, 3/4, 1/4)
+    applied.clear()
+    short = run_finetune(scratch(tmp_path, samples, "short.pt", schedule="cosine", epochs=2, max_steps=3, lr=2e-3))
+    lr = read_table(short.log_path, "train_log").column("lr").to_pylist()
+    assert lr == pytest.approx([2e-3, 1.5e-3, 0.5e-3], rel=1e-12) and applied == lr
+
+
 def test_finetune_from_a_checkpoint_and_max_steps(tmp_path, samples):
     init = save_checkpoint(tmp_path / "init.pt", build_model(TINY, FeaturizerConfig(), seed=0), FeaturizerConfig(), TINY, {})
     result = run_finetune(FinetuneConfig(data=[samples], out=tmp_path / "post.pt", init=init, epochs=5, max_steps=3))
