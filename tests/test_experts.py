@@ -50,9 +50,31 @@ def angled_obstacle_world(gap_x=18.0, ego_speed=15.0):
 
 
 def test_experts_are_drivers():
+    """The Driver protocol: act decides without stepping the world — controls in range, 10 geometric
+    waypoints 2 … 20 m apart along the path and 10 temporal ones —, and reset forgets the route: the
+    same scene after reset gets the same decisions."""
     for name in ("pdm_lite", "rog"):
         expert = make_expert(name)
-        assert expert.name == name and callable(expert.reset) and callable(expert.act)
+        assert expert.name == name
+        decisions = []
+        for _ in range(2):
+            world = straight_road(limit=15.0).build(ego_lane_route(), 10.0, META)
+            expert.reset(world)
+            outs = []
+            for _ in range(5):
+                frame, state = world.frame, world.ego_state.copy()
+                out = expert.act(world)
+                assert world.frame == frame and np.array_equal(world.ego_state, state)  # act does not step
+                world.step(out.controls)
+                outs.append(out)
+            decisions.append(np.array([np.r_[o.controls, o.geo.ravel(), o.temp.ravel(), o.target_speed] for o in outs]))
+        out = outs[-1]
+        throttle, brake, steer = out.controls
+        assert 0.0 <= throttle <= 1.0 and 0.0 <= brake <= 1.0 and -1.0 <= steer <= 1.0 and throttle > 0.0  # accelerating to the limit
+        assert out.geo.shape == out.temp.shape == (10, 2)
+        np.testing.assert_allclose(np.hypot(*out.geo.T), np.arange(2.0, 21.0, 2.0), atol=0.05)  # straight lane: 2 … 20 m ahead
+        assert np.all(np.diff(out.temp[:, 0]) > 0.0)  # moving forward
+        np.testing.assert_array_equal(decisions[0], decisions[1])
 
 
 # ------------------------------------------------------------------------------------------ PDM-Lite

@@ -63,9 +63,13 @@ def test_observability_rule_and_its_switch():
 
 
 def test_kept_counts_by_phase_and_trigger():
-    df = rows([(6, "pre", 1, 5.0, 0.0, 3.0, 0, 0, "collision_vehicle", True), (6, "post", 2, 5.0, 0.0, 3.0, 0, 0, "collision_vehicle", True)])
-    _, report = apply_filters(df)
-    assert report.kept.sort("phase")["samples"].to_list() == [1, 1]
+    infraction = rows([(6, "pre", 1, 5.0, 0.0, 3.0, 0, 0, "collision_vehicle", True), (6, "post", 2, 5.0, 0.0, 3.0, 0, 0, "collision_vehicle", True),
+                       (6, "post", 3, 5.0, 0.0, 3.0, 0, 0, "collision_vehicle", True)])  # fmt: skip
+    solvability = rows([(0, "post", f, 5.0, 0.0, 3.0, 0, 0, "replan_failure", True) for f in (1, 2, 3, 4)] +
+                       [(0, "post", 5, 5.0, 5.0, 5.0, 0, 0, "replan_failure", True)])  # fmt: skip  # agrees: dropped
+    solvability = solvability.with_columns(pl.lit("solvability").alias("trigger"), pl.lit("s").alias("run_id"))
+    _, report = apply_filters(pl.concat([infraction, solvability]))
+    assert report.kept.rows() == [("post", "infraction", 2), ("pre", "infraction", 1), ("post", "solvability", 4)]
 
 
 def test_mix_ratio_and_determinism():

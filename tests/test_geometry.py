@@ -263,6 +263,21 @@ def test_polyline_functions_keep_batch_shape(batch):
     assert interpolate_path(paths, np.ones((batch, 3))).shape == (batch, 3, 2)
 
 
+@pytest.mark.parametrize("hint", [-1, 0, 1, 3, 9, 10, 15, 18])
+def test_an_exact_tie_goes_to_the_earlier_segment_whatever_the_search_starts_from(hint):
+    """(10, 1) is exactly 1 m from segments 9 and 10 of a straight path (their shared vertex); (0, 1)
+    exactly √0.5 m from both arms of a V. Whole-path and hinted searches (sliding either way) take
+    the earlier segment."""
+    from rogctl.core.geometry import closest_on_path
+
+    line = np.stack([np.arange(20.0), np.zeros(20)], axis=1)
+    s, seg = closest_on_path(10.0, 1.0, line, arc_length(line), hint)
+    assert (seg, s) == (9, 10.0)
+    v = np.array([[-1.0, 1.0], [0.0, 0.0], [1.0, 1.0]])
+    s, seg = closest_on_path(0.0, 1.0, v, arc_length(v), min(hint, 1))
+    assert seg == 0 and s == pytest.approx(0.5 * np.sqrt(2.0), abs=1e-15)
+
+
 @settings(max_examples=80, deadline=None)
 @given(st.integers(2, 30), st.integers(0, 2**32 - 1))
 def test_global_search_is_the_brute_force_closest_segment(P, seed):

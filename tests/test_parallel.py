@@ -34,9 +34,13 @@ class Square:
     die_on: tuple[int, ...] = ()
     sleep_s: float = 0.0
     report_pid: bool = False  # return the worker's pid and its parent's instead
+    quick_on: tuple[int, ...] = ()  # items that do not sleep
+    mark_dir: str = ""  # touch mark_dir/x when item x starts
 
     def __call__(self, x: int) -> int:
-        time.sleep(self.sleep_s)
+        if self.mark_dir:
+            Path(self.mark_dir, str(x)).touch()
+        time.sleep(0.0 if x in self.quick_on else self.sleep_s)
         if x in self.die_on:
             os._exit(3)
         if x in self.fail_on:
@@ -121,15 +125,19 @@ def test_dead_worker_costs_only_the_routes_in_flight():
     assert set(results) | failed == {str(x) for x in range(6)} and len(results) >= 4  # a new pool took over
 
 
-def test_interrupt_stops_the_pool_workers():
+def test_interrupt_stops_the_pool_workers_without_waiting_for_the_routes_in_flight(tmp_path):
+    """Item 0 returns at once and its result's handler is interrupted while items 1 and 2 (60 s each)
+    run: the workers are stopped, not waited for, and the queued items never start."""
+
     def interrupt(key, value):
         raise KeyboardInterrupt
 
     started = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
-        run_tasks(Square(sleep_s=2.0), range(8), key=str, on_result=interrupt, workers=2)
-    assert time.perf_counter() - started < 15.0  # did not wait for the queued routes
+        run_tasks(Square(sleep_s=60.0, quick_on=(0,), mark_dir=str(tmp_path)), range(8), key=str, on_result=interrupt, workers=2)
+    assert time.perf_counter() - started < 40.0  # the 60 s items in flight were not waited for
     assert mp.active_children() == []
+    assert {p.name for p in tmp_path.iterdir()} <= {"0", "1", "2"}  # nothing handed out after the interrupt
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,9 @@ def study(tmp_path_factory):
 
 def test_pretraining_samples_carry_expert_labels(study):
     df = pl.read_parquet(study / "pretrain.parquet")
-    assert df.height > 100 and set(df["phase"]) == {"pretrain"}
+    assert df.height > 100 and set(df["phase"]) == {"pretrain"} and set(df["controller"]) == {"expert"}
+    for route in df.partition_by("route_id"):  # every 2nd frame (tiny's pretrain_every), from the start, no gaps
+        assert route["frame"].to_list() == list(range(0, 2 * route.height, 2))
     assert df["geo"].list.len().unique().to_list() == [20] and df["temp"].list.len().unique().to_list() == [20]
     prov = read_provenance(study / "pretrain.parquet")
     assert prov["profile"] == "tiny" and "rogctl.featurizer" in prov
@@ -53,15 +55,31 @@ def test_evaluation_scores_every_route(study):
 
 
 def test_dagger_collection_has_windows_without_duplicates(study):
+    """Both runs take over (the 2-epoch student drives badly); every takeover's samples are its windows
+    exactly: the pre window (≤ 40 student frames) right before the takeover frame, counting down to 1
+    frame to the event, and the post window (40 expert frames, 80 after a restart, fewer only where the
+    route ends) from it, counting 0, −1, …"""
+    from rogctl.core.triggers import TriggerConfig
+
+    windows = TriggerConfig()
     for name in ("solv", "infr"):
         df = pl.read_parquet(study / f"{name}.parquet")
         assert df.select(["route_id", "frame"]).is_duplicated().sum() == 0
         takeovers = pl.read_parquet(study / f"{name}.takeovers.parquet")
-        if takeovers.height:
-            assert set(df["phase"]) <= {"pre", "post"}
-    infr = pl.read_parquet(study / "infr.parquet")
-    pre = infr.filter(pl.col("phase") == "pre")
-    assert (pre["controller"] == "student").all() and (pre["frames_to_event"] > 0).all()
+        assert takeovers.height > 0 and set(df["phase"]) <= {"pre", "post"}
+        assert df.height == takeovers["pre_frames"].sum() + takeovers["post_frames"].sum()  # no sample outside a window
+        for t in takeovers.iter_rows(named=True):
+            rows = df.filter((pl.col("route_id") == t["route_id"]) & (pl.col("event_id") == t["event_id"])).sort("frame")
+            pre, post = rows.filter(pl.col("phase") == "pre"), rows.filter(pl.col("phase") == "post")
+            post_window = windows.restart_post_window if t["outcome"] == "restart" else windows.post_window
+            assert pre.height == t["pre_frames"] <= windows.pre_window and 0 < post.height == t["post_frames"] <= post_window, t
+            assert pre["frame"].to_list() == list(range(t["frame"] - t["pre_frames"], t["frame"]))
+            assert post["frame"].to_list() == list(range(t["frame"], t["frame"] + t["post_frames"]))
+            assert pre["frames_to_event"].to_list() == list(range(t["pre_frames"], 0, -1))
+            assert post["frames_to_event"].to_list() == list(range(0, -t["post_frames"], -1))
+            assert (pre["controller"] == "student").all() and (post["controller"] == "expert").all()
+            assert (rows["trigger"] == t["trigger"]).all()
+    assert pl.read_parquet(study / "infr.takeovers.parquet")["pre_frames"].sum() > 0  # the infraction run has pre windows
 
 
 def test_mixed_data_keeps_its_source(study):

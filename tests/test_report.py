@@ -223,15 +223,29 @@ def test_an_event_both_runs_have_is_named_with_its_run(tmp_path):
     assert len(valid) == len(set(valid)) and "infraction:train/cut_in/1:0" in valid
 
 
+_NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?![\w.])")
+
+
+def _numbers_of_markdown_rows(md: str) -> list[str]:
+    rows = [line for line in md.splitlines() if line.startswith("|") and not re.fullmatch(r"\|[\s:|-]+\|", line)]
+    return [n for line in rows for n in _NUMBER.findall(line.replace("−", "-"))]
+
+
+def _numbers_of_latex_rows(tex: str) -> list[str]:
+    rows = [line for body in re.findall(r"\\begin\{tabular\}(.*?)\\end\{tabular\}", tex, flags=re.S) for line in body.splitlines()
+            if line.endswith(r"\\") and r"\multicolumn" not in line]  # fmt: skip
+    return [n for line in rows for n in _NUMBER.findall(line.replace("$-$", "-"))]
+
+
 @pytest.mark.e2e
-def test_report_writes_every_table_figure_and_readme(reports):
-    for name in TABLES:
-        assert (reports / "tables" / f"{name}.md").stat().st_size > 200, name
-        assert (reports / "tables" / f"{name}.tex").stat().st_size > 200, name
-    for name in ("ttc_shift", "scores", "training", "replan_0", "replan_train_hard_brake_2_0"):
-        assert (reports / "figures" / f"{name}.png").is_file(), name
-    assert (reports / "README.md").is_file()
-    assert not list(reports.rglob("*.tmp*"))
+@pytest.mark.parametrize("name", TABLES)
+def test_markdown_and_latex_of_a_table_show_the_same_numbers(reports, name):
+    """The two renderings of each table come from one ReportTable: every number of the Markdown rows
+    (headers, cells, CIs, counts) appears in the LaTeX rows, in the same order — and there are numbers."""
+    md = _numbers_of_markdown_rows((reports / "tables" / f"{name}.md").read_text())
+    tex = _numbers_of_latex_rows((reports / "tables" / f"{name}.tex").read_text())
+    assert len(md) >= 20 and md == tex
+    assert not list(reports.rglob("*.tmp*"))  # no half-written output left behind
 
 
 @pytest.mark.e2e
@@ -485,8 +499,17 @@ def test_cost_scales_measured_seconds_per_scenario_type_to_the_paper_routes(tmp_
     expected = per_type * (3.0 + 10.0 + (len(SCENARIO_TYPES) - 2) * 16.0 / 3)
     assert collect.paper_core_s == pytest.approx(expected) and collect.measured_s == 16.0 and collect.routes == 3
     assert collect.wall_h(2) == pytest.approx(expected / 2 / 3600) and collect.wall_h(10**6) == pytest.approx(10.0 / 3600)
-    ratio = len(benchmark_routes("train", load_profile("paper"))) / len(benchmark_routes("train", load_profile("quick")))
-    assert train.paper_core_s == pytest.approx(60.0 * ratio * 30 / 30) and train.wall_h(256) == train.wall_h(2)
+    paper, quick = load_profile("paper"), load_profile("quick")
+    ratio = len(benchmark_routes("train", paper)) / len(benchmark_routes("train", quick))
+    epochs = paper["finetune"]["pretrain_epochs"] / quick["finetune"]["pretrain_epochs"]
+    assert train.paper_core_s == pytest.approx(60.0 * ratio * epochs) and train.wall_h(256) == train.wall_h(2)
+    # a pre-training of fewer epochs than the paper's (tiny: 2 against 30) costs 15× more there
+    tiny = str(Path(__file__).parent / "data" / "tiny.toml")
+    write_table(tmp_path / "models" / "pretrained.log.parquet", log, "train_log", build_provenance(["rogctl", "finetune"], profile=tiny, extra={"train_wall_s": 60.0}))
+    train = {s.artifact: s for s in stage_costs(Artifacts(tmp_path))}["models/pretrained.log.parquet"]
+    tiny_ratio = len(benchmark_routes("train", paper)) / len(benchmark_routes("train", load_profile(tiny)))
+    assert load_profile(tiny)["finetune"]["pretrain_epochs"] == 2
+    assert train.paper_core_s == pytest.approx(60.0 * tiny_ratio * 30 / 2)
 
 
 @pytest.mark.e2e
