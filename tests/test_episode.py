@@ -65,3 +65,35 @@ def test_a_solvability_takeover_records_whether_the_student_saw_its_actor():
         assert event.actor_id >= 0
         assert event.actor_visible == (event.actor_id in seen[event.frame])
     assert any(e.actor_visible for e in events)  # the crossing object is ahead, in view
+
+
+class ReportsOnCue:
+    """PDM-Lite driving, its per-frame report replaced by ``reports[frame]`` = (emergency stop, R-TTC,
+    replan success) where given (no emergency elsewhere): the solvability trigger's inputs on cue."""
+
+    name = "pdm_lite"
+
+    def __init__(self, reports: dict[int, tuple[bool, float, bool]]):
+        self.expert, self.reports = make_driver("pdm_lite"), reports
+
+    def reset(self, world) -> None:
+        self.expert.reset(world)
+
+    def act(self, world) -> DriverOutput:
+        out = self.expert.act(world)
+        stop, rttc, success = self.reports.get(world.frame, (False, np.inf, None))
+        out.info.update(emergency_stop=stop, rttc=rttc, replan_success=success, actor_id=7)
+        return out
+
+
+def test_the_solvability_window_counts_expert_frames_so_an_old_success_does_not_repeat_after_a_takeover():
+    """Repeated Replan Success needs 2 of the last 4 frames. A success at frame 10 (R-TTC 1.2 s: not yet
+    imminent) and an imminent one at 11 (takeover, 40 expert frames) are 41 frames old when the
+    student drives again at 51: a success there is 1 of 4, no takeover; one more at 52 is 2 of 4."""
+    spec = next(s for s in benchmark_routes("train", load_profile(str(TINY))) if s.scenario == "cut_in")
+    repeated = (True, 1.2, True)
+    expert = ReportsOnCue({10: repeated, 11: (True, 0.5, True), 51: repeated, 52: repeated})
+    world = build_route_world(spec, WorldConfig(ego_noise=0.0))
+    result = run_episode(world, make_driver("pdm_lite"), expert, "solvability", "test", max_frames=120, restart_trigger=False)
+    assert [(e.outcome, e.frame) for e in result.events] == [("replan_success", 11), ("repeated_replan_success", 52)]
+    assert [e.post_frames for e in result.events] == [40, 40]
