@@ -385,7 +385,7 @@ def test_claims_without_inputs_say_which_make_target_builds_them(tmp_path):
     claims = measure_claims(Artifacts(tmp_path), seed=0)
     assert {c.verdict for c in claims} == {MISSING}
     c2 = next(c for c in claims if c.id == "C2")
-    assert "eval/rog_dagger_id.parquet" in c2.missing
+    assert f"make D={tmp_path.as_posix()} {tmp_path.as_posix()}/eval/rog_dagger_id.parquet" in c2.missing
 
 
 @pytest.mark.e2e
@@ -407,7 +407,7 @@ def test_missing_required_artifact_exits_2_naming_the_make_target(study, tmp_pat
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
-    assert "pretrained_id.parquet is missing; build it with `make data/eval/pretrained_id.parquet`" in lines[0]
+    assert f"pretrained_id.parquet is missing; build it with `make D={partial} {partial}/eval/pretrained_id.parquet`" in lines[0]
 
 
 def test_partial_study_renders_the_rows_that_exist_and_skips_the_rest(study, tmp_path, capsys):
@@ -422,7 +422,9 @@ def test_partial_study_renders_the_rows_that_exist_and_skips_the_rest(study, tmp
     assert not (tmp_path / "out" / "tables" / "ood.md").exists()
     assert "table ood skipped" in (tmp_path / "out" / "README.md").read_text()
     claims = (tmp_path / "out" / "tables" / "claims.md").read_text()
-    assert "missing input (`make data/eval/rog_dagger_id.parquet`" in claims
+    assert f"missing input (`make D={partial} {partial}/eval/rog_dagger_id.parquet`" in claims
+    readme = (tmp_path / "out" / "README.md").read_text()
+    assert f"artifacts under `{partial}/`" in readme and f"`make tables figures D={partial}`" in readme
 
 
 def test_unknown_event_exits_2_listing_valid_ones(study, tmp_path, capsys):
@@ -524,6 +526,19 @@ def test_make_targets_of_siblings_and_logs_are_their_main_files():
     assert make_target("collect_solvability.takeovers.parquet") == "data/collect_solvability.parquet"
     assert make_target("models/pretrained.log.parquet") == "data/models/pretrained.pt"
     assert make_target("diagnose.parquet") == "data/diagnose.parquet"
+
+
+def test_make_commands_point_the_makefile_at_the_data_folder_and_its_profile(tmp_path):
+    """The Makefile's own ``data`` needs no variables; another folder is its D, with the built-in
+    profile its pre-training data was made with (as ``make paper``: D=data/paper PROFILE=paper)."""
+    assert Artifacts(Path("data")).make_command("eval/rog_id.events.parquet") == "make data/eval/rog_id.parquet"
+    paper = tmp_path / "paper"
+    assert Artifacts(paper).make_command("diagnose.parquet") == f"make D={paper} {paper}/diagnose.parquet"  # profile unknown
+    write_table(paper / "pretrain.parquet", [_sample("train/cut_in/2000", 0, "pretrain")], "samples", build_provenance(["rogctl"], profile="paper"))
+    assert Artifacts(paper).make_command("models/pretrained.log.parquet") == f"make D={paper} PROFILE=paper {paper}/models/pretrained.pt"
+    tiny = tmp_path / "tiny"  # a profile file: the command cannot name it, the user knows it
+    write_table(tiny / "pretrain.parquet", [_sample("train/cut_in/2000", 0, "pretrain")], "samples", build_provenance(["rogctl"], profile="tiny"))
+    assert Artifacts(tiny).make_command("post.parquet") == f"make D={tiny} {tiny}/post.parquet"
 
 
 # ------------------------------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from rogctl.commands._common import UserError, console, err_console, titled_tabl
 
 
 def report(
-    tables: bool = typer.Option(False, "--tables", help="Write every table (reports/tables/NAME.md and .tex) and the claims."),
+    tables: bool = typer.Option(False, "--tables", help="Write every table (tables/NAME.md and .tex under --out) and the claims."),
     figures: bool = typer.Option(False, "--figures", help="Write the figures: ttc_shift, scores, training and replan_N (the solvability run's first takeover whose replanning succeeded, else its first)."),
     table: list[str] = typer.Option(None, "--table", help="Only this table (repeatable): main, ood, ablation, failures, diagnose, data, abilities, ood_scenarios, cost, claims. Its inputs must exist."),
     event: str = typer.Option(None, "--event", help="Draw a replanning event: [RUN:]ROUTE_ID:EVENT_ID (RUN solvability or infraction; needed where both runs have that event), or an integer index into the solvability run's takeovers table."),

@@ -17,7 +17,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rogctl.core.report.artifacts import Artifacts, MissingArtifact, ReportInputError, make_target
+from rogctl.core.report.artifacts import Artifacts, MissingArtifact, ReportInputError
 from rogctl.core.report.claims import Claim, claims_table, measure_claims, verdict
 from rogctl.core.report.render import ReportTable, to_latex, to_markdown
 
@@ -103,7 +103,7 @@ def run_report(cfg: ReportConfig) -> ReportResult:
             continue
         build, required, inputs = TABLES[name]
         if name not in cfg.names and not any(art.exists(rel) for rel in inputs):
-            targets = ", ".join(f"`make {make_target(rel)}`" for rel in required)
+            targets = ", ".join(f"`{art.make_command(rel)}`" for rel in required)
             result.notes.append(f"table {name} skipped: none of its inputs exist under {cfg.data} (build them with {targets})")
             continue
         with art.track() as used:
@@ -142,6 +142,6 @@ def run_report(cfg: ReportConfig) -> ReportResult:
                 path = figures.draw_event(art, cfg.event, fig_dir)
             record(f"figures/{path.stem}", [path], used)
     # 4. README
-    readme = write_readme(cfg.out, outputs, result.notes)
+    readme = write_readme(cfg.out, outputs, result.notes, cfg.data)
     result.written.append(readme)
     return result

@@ -85,11 +85,15 @@ class ReportInputError(Exception):
 
 
 class MissingArtifact(ReportInputError):
-    """A required input is absent; ``str()`` is one line naming the make target that builds it."""
+    """A required input is absent; ``str()`` is one line naming the make command that builds it."""
 
-    def __init__(self, path: Path, target: str) -> None:
-        self.path, self.target = path, target
-        super().__init__(f"{path} is missing; build it with `make {target}`")
+    def __init__(self, path: Path, command: str) -> None:
+        self.path, self.command = path, command
+        super().__init__(f"{path} is missing; build it with `{command}`")
+
+
+#: The Makefile's data folder (its ``D``) unless told otherwise.
+MAKE_DATA_DIR = Path("data")
 
 
 #: Columns read per samples file: the report never needs the observation or label lists, except
@@ -117,16 +121,41 @@ class Artifacts:
     def exists(self, rel: str) -> bool:
         return self.path(rel).is_file()
 
+    def make_command(self, rel: str) -> str:
+        """The make command that builds the artifact at ``rel``: ``make data/…`` in the Makefile's own
+        data folder; elsewhere with that folder as ``D`` — and the built-in ``PROFILE`` its pre-training
+        data was made with, when known — as ``make paper`` runs ``D=data/paper PROFILE=paper``."""
+        target = make_target(rel)
+        if self.data_dir == MAKE_DATA_DIR:
+            return f"make {target}"
+        d = self.data_dir.as_posix()
+        profile = self._builtin_profile()
+        return f"make D={d}{f' PROFILE={profile}' if profile else ''} {d}/{target.split('/', 1)[1]}"
+
+    def _builtin_profile(self) -> str | None:
+        """The built-in profile (quick, paper) of the pre-training data here; None if unknown or a file."""
+        from rogctl.profiles import profile_names
+
+        try:
+            name = read_provenance(self.path(PRETRAIN)).get("profile") if self.exists(PRETRAIN) else None
+        except Exception:  # an unreadable file is reported where it is read; a hint does without
+            return None
+        return name if name in profile_names() else None
+
+    def missing(self, rel: str) -> MissingArtifact:
+        """The error for the absent artifact at ``rel``, naming the make command that builds it."""
+        return MissingArtifact(self.path(rel), self.make_command(rel))
+
     def require(self, *rels: str) -> None:
         """MissingArtifact for the first of ``rels`` that does not exist."""
         for rel in rels:
             if not self.exists(rel):
-                raise MissingArtifact(self.path(rel), make_target(rel))
+                raise self.missing(rel)
 
     def missing_note(self, rels: list[str]) -> str:
         """'not found: a (make T), b (make U)' for the absent ones of ``rels``; '' if none is absent."""
         absent = [r for r in rels if not self.exists(r)]
-        return "" if not absent else "not found: " + ", ".join(f"{r} (`make {make_target(r)}`)" for r in absent)
+        return "" if not absent else "not found: " + ", ".join(f"{r} (`{self.make_command(r)}`)" for r in absent)
 
     # -- usage tracking --------------------------------------------------------------------------------
     @contextlib.contextmanager

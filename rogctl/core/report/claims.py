@@ -23,7 +23,6 @@ from rogctl.core.report.artifacts import (
     PRETRAINED,
     Artifacts,
     eval_path,
-    make_target,
 )
 from rogctl.core.report.render import Column, ReportTable, Tabular
 from rogctl.core.report.stats import Estimate, boot_means, boot_sums, from_boot, paired_ci, paired_values, rng_for
@@ -62,7 +61,7 @@ class Claim:
     measure: str
     expected_sign: int
     estimate: Estimate | None  # None when an input is missing
-    missing: tuple[str, ...] = ()
+    missing: tuple[str, ...] = ()  # the make commands that build the missing inputs
 
     @property
     def verdict(self) -> str:
@@ -182,7 +181,7 @@ def measure_claims(art: Artifacts, seed: int) -> list[Claim]:
     ]
     claims = []
     for cid, text, measure, sign, inputs, compute in specs:
-        missing = tuple(r for r in inputs if not art.exists(r))
+        missing = tuple(art.make_command(r) for r in inputs if not art.exists(r))
         claims.append(Claim(cid, text, measure, sign, None if missing else compute(), missing))
     return claims
 
@@ -192,7 +191,7 @@ def claims_table(claims: list[Claim]) -> ReportTable:
     for c in claims:
         verdict_text = c.verdict
         if c.missing:
-            verdict_text += " (" + ", ".join(f"`make {make_target(r)}`" for r in c.missing) + ")"
+            verdict_text += " (" + ", ".join(f"`{command}`" for command in c.missing) + ")"
         rows.append([c.id, c.claim, c.measure, "> 0" if c.expected_sign > 0 else "< 0", c.estimate, None if c.estimate is None else c.estimate.n, verdict_text])
     columns = [Column("ID", "text"), Column("Claim (paper)", "text"), Column("Measured effect", "text"), Column("Expected", "text"),
                Column("Effect [95 % CI]", "diff", digits=2), Column("n", "int"), Column("Verdict", "text")]

@@ -179,7 +179,7 @@ def build_cost(art: Artifacts, seed: int) -> ReportTable:
         rows += [Section("Whole study (stages one after another)"),
                  ["total", sum(s.routes for s in stages), sum(s.measured_s for s in stages) / 60.0, sum(s.paper_routes for s in stages),
                   sum(s.paper_core_s for s in stages) / 3600.0, *[sum(s.wall_h(c) for s in stages) for c in CORES]]]
-    columns = [Column("Stage", "text"), Column("Routes", "int", group="Measured"), Column("min", "num", group="Measured"),
+    columns = [Column("Stage", "text"), Column("Routes", "int", group="Measured"), Column("core-min", "num", group="Measured"),
                Column("Routes", "int", group="Paper profile"), Column("core-h", "num", group="Paper profile", digits=2),
                *[Column(f"{c} cores", "num", group="Paper wall time [h]", digits=2) for c in CORES]]
     sizing = ci_sizing(art, seed)
@@ -201,8 +201,8 @@ def build_cost(art: Artifacts, seed: int) -> ReportTable:
     return ReportTable(
         "cost",
         "What the paper profile costs (from the measured per-route costs of this study)",
-        "Measured: routes and wall minutes of each stage as run here (core-minutes: the sum of its routes' "
-        "seconds in the workers; trainings: their wall time). Paper profile: the same stage over the paper "
+        "Measured: routes and core-minutes of each stage as run here (the sum of its routes' seconds in the "
+        "workers, not the stage's wall time; trainings: their wall time). Paper profile: the same stage over the paper "
         "profile's routes, each costing the mean measured route of its scenario type (per event on long), "
         "and the wall time on 2, 32 and 256 cores with the routes spread evenly (no stage shorter than its "
         "longest route; trainings scale with their data and epochs and are not spread). Lower section: "

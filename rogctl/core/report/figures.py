@@ -34,10 +34,8 @@ from rogctl.core.report.artifacts import (  # noqa: E402
     SAMPLE_EVENT_COLUMNS,
     SAMPLE_SUMMARY_COLUMNS,
     Artifacts,
-    MissingArtifact,
     ReportInputError,
     collect_path,
-    make_target,
 )
 from rogctl.core.report.stats import column_ci  # noqa: E402
 
@@ -103,7 +101,7 @@ def _group_of(driver: str) -> str:
 def draw_scores(art: Artifacts, path: Path, seed: int) -> Path:
     ids = art.evaluated("id")
     if not ids:
-        raise MissingArtifact(art.path("eval/pretrained_id.parquet"), make_target("eval/pretrained_id.parquet"))
+        raise art.missing("eval/pretrained_id.parquet")
     longs = art.evaluated("long")
     panels = [("id", "ds", "Driving score [%]", ids), ("id", "success", "Success rate [%]", ids)]
     if longs:
@@ -153,7 +151,7 @@ def draw_training(art: Artifacts, path: Path) -> Path:
     post-training run is a few hundred steps next to thousands."""
     logs = {name: df for name, df in art.train_logs().items() if df is not None and df.height}
     if not logs:
-        raise MissingArtifact(art.path("models/pretrained.log.parquet"), make_target("models/pretrained.log.parquet"))
+        raise art.missing("models/pretrained.log.parquet")
     panels = [("Pre-training (from scratch)", {n: d for n, d in logs.items() if n == PRETRAINED}),
               ("Post-training (from the pre-trained student)", {n: d for n, d in logs.items() if n != PRETRAINED})]
     panels = [(title, group) for title, group in panels if group]
@@ -207,7 +205,7 @@ def resolve_event(art: Artifacts, ident: str) -> TakeoverRef:
     tables = {run: art.takeovers(run) for run in ("solvability", "infraction")}
     if all(t is None for t in tables.values()):
         rel = collect_path("solvability", "takeovers")
-        raise MissingArtifact(art.path(rel), make_target(rel))
+        raise art.missing(rel)
     solv = tables["solvability"]
     ident = ident.strip()
     if ident.isdigit():
@@ -254,7 +252,7 @@ def event_samples(art: Artifacts, ref: TakeoverRef) -> pl.DataFrame:
     df = art.samples(collect_path(ref.run), SAMPLE_SUMMARY_COLUMNS + SAMPLE_EVENT_COLUMNS)
     if df is None:
         rel = collect_path(ref.run)
-        raise MissingArtifact(art.path(rel), make_target(rel))
+        raise art.missing(rel)
     r = ref.row
     rows = df.filter((pl.col("run_id") == r["run_id"]) & (pl.col("route_id") == r["route_id"]) & (pl.col("event_id") == r["event_id"])).sort("frame")
     if rows.height == 0:
