@@ -159,7 +159,7 @@ def start_route_workers(workers: int | None, backend: str) -> None:
     start_worker_server_for(backend, workers)
 
 
-BackendOption = typer.Option("local", "--backend", help="local (process pool of --workers) or ray (needs the rogctl[ray] extra).")
+BackendOption = typer.Option("local", "--backend", help="local (process pool of --workers) or ray (needs the rogctl\\[ray] extra).")
 AddressOption = typer.Option(None, "--address", help="Ray cluster address for --backend ray (default: start a local Ray instance of --workers CPUs; a cluster of yours runs routes at full speed when started with RAY_worker_niceness=0).")
 
 

@@ -14,7 +14,7 @@ def collect(
     driver: str = typer.Option(None, "--driver", help="'expert': the expert drives every route (pre-training data)."),
     trigger: str = typer.Option(None, "--trigger", help="DAgger run: 'infraction' or 'solvability' takeovers (restart is always on)."),
     model: Path = typer.Option(None, "--model", help="The student checkpoint driving a DAgger run."),
-    expert: str = typer.Option(None, "--expert", help="pdm_lite or rog (default: pdm_lite with --driver expert, rog with --trigger)."),
+    expert: str = typer.Option(None, "--expert", help="pdm_lite or rog (default: pdm_lite with --driver expert, rog with --trigger; --trigger solvability needs rog)."),
     no_expansion: bool = typer.Option(False, "--no-expansion", help="RoG expert without solution-space expansion (ablation)."),
     no_fov_alignment: bool = typer.Option(False, "--no-fov-alignment", help="RoG expert with privileged perception (ablation)."),
     pre_window: int = typer.Option(None, "--pre-window", min=0, max=400, help="Pre-takeover student frames kept (infraction trigger; default 40)."),
