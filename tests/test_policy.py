@@ -186,6 +186,7 @@ def _saved(tmp_path, name="model.pt", config=TINY):
 def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
     model, path = _saved(tmp_path)
     loaded, fcfg, mcfg, header = load_checkpoint(path)
+    assert isinstance(loaded, StudentModel) and not loaded.training  # ready to plan: eval mode (no dropout)
     assert fcfg == FeaturizerConfig() and mcfg == TINY and header["provenance"] == {"command": ["test"]}
     assert header["format"] == "rogctl-checkpoint" and header["version"] == 1
     obs = torch.from_numpy(np.stack([featurize_simple(actors([(15.0, 2.0)])), featurize_simple()]))
@@ -301,11 +302,6 @@ def test_student_driver_restores_the_callers_thread_count(tmp_path):
         assert seen == [1] and torch.get_num_threads() == 3
     finally:
         torch.set_num_threads(original)
-
-
-def test_student_model_class_is_what_load_returns(tmp_path):
-    _, path = _saved(tmp_path)
-    assert isinstance(load_checkpoint(path)[0], StudentModel)
 
 
 def test_traced_student_plans_like_the_eager_model(tmp_path):
