@@ -249,3 +249,51 @@ def test_route_is_done_only_after_all_its_shards(tmp_path, monkeypatch):
     store.write_route("r", tables)
     store.assemble("events", "eval_events", build_provenance(["t"]), tmp_path / "x.parquet", ["r"])
     assert read_table(tmp_path / "x.parquet", "eval_events").num_rows == 1
+
+
+def test_a_removal_killed_half_way_never_leaves_shards_a_rerun_would_read(tmp_path):
+    """The shard folder is renamed aside before it is deleted: a process killed while deleting leaves
+    FILE.parts.removing/, which no run reads and the next removal deletes."""
+    store = ShardStore(tmp_path / "eval.parquet")
+    store.claim({"run": 1})
+    store.write_route("a", {"routes": ([], "eval_routes")})
+    aside = store.parts_dir.with_name(store.parts_dir.name + ".removing")
+    store.parts_dir.rename(aside)  # where a kill inside remove() leaves it
+    assert store.done_routes() == set() and store.exists()
+    store.claim({"run": 2})  # a fresh run: nothing of the half-removed one counts
+    store.remove()
+    assert not store.exists() and not aside.exists()
+
+
+@pytest.mark.e2e
+def test_shards_left_beside_a_finished_artifact_are_removed_and_the_rerun_refused(uninterrupted, tmp_path, capsys):
+    """Killed after its main file was written (the last one) but before its shards were removed: the
+    artifact is whole, so a plain rerun removes the shards and refuses to overwrite it."""
+    out = tmp_path / "eval.parquet"
+    for suffix in TABLES:
+        Path(f"{out.with_suffix('')}{suffix}.parquet").write_bytes(Path(f"{uninterrupted.with_suffix('')}{suffix}.parquet").read_bytes())
+    store = ShardStore(out)
+    store.claim({"run": "finished"})
+    store.write_route(ROUTE_IDS[0], {"routes": ([], "eval_routes")})
+    capsys.readouterr()
+    assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "eval.parquet exists (its run finished; the shards its clean-up left, eval.parquet.parts/, were removed); pass --force" in err
+    assert not store.exists()
+    assert_same_artifact(out, uninterrupted)  # untouched
+
+
+@pytest.mark.e2e
+def test_a_forced_run_killed_half_way_resumes_on_a_plain_rerun(uninterrupted, routes_run, tmp_path):
+    """--force removes the old artifact and shards at once, so that the forced run's finished routes
+    are the only shards, and a rerun without --force resumes them (it used to refuse: the old file
+    was still there)."""
+    out = tmp_path / "eval.parquet"
+    for suffix in TABLES:
+        Path(f"{out.with_suffix('')}{suffix}.parquet").write_bytes(b"an older run's file")
+    killed = start_and_kill([*EVALUATE, "--workers", 1, "--out", out, "--force"], out, signal.SIGKILL, tmp_path)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    assert not any(Path(f"{out.with_suffix('')}{s}.parquet").exists() for s in TABLES) and ShardStore(out).done_routes() == {ROUTE_IDS[0]}
+    assert run_cli([*EVALUATE, "--workers", 1, "--out", out]) == 0
+    assert routes_run == ROUTE_IDS[1:]
+    assert_same_artifact(out, uninterrupted)

@@ -25,13 +25,15 @@ class UserError(Exception):
 _interrupt_note = ["interrupted; nothing was left half-written"]
 
 
-def on_interrupt(note: str) -> None:
-    """Say ``note`` (that it was interrupted and what that leaves behind) if this command is interrupted."""
+def on_interrupt(note: str | Callable[[], str]) -> None:
+    """Say ``note`` (that it was interrupted and what that leaves behind) if this command is interrupted;
+    a callable is asked then, for a note that depends on how far the command got."""
     _interrupt_note[0] = note
 
 
 def interrupt_note() -> str:
-    return _interrupt_note[0]
+    note = _interrupt_note[0]
+    return note() if callable(note) else note
 
 
 def user_error_types() -> tuple[type[BaseException], ...]:
@@ -129,6 +131,29 @@ def refuse_overwrite(path: Path, force: bool, option: str = "--out", suffix: str
         raise UserError(f"{option} {path}: cannot write in {folder} ({exc.strerror or exc})") from None
 
 
+def prepare_stage_output(out: Path, force: bool, tables: tuple[str, ...] = ()) -> None:
+    """A route stage's ``--out`` (its main file; ``tables``: the sibling tables beside it).
+
+    ``--force`` removes the old artifact and any shards now, so that a forced run that is interrupted
+    resumes like any other on a plain rerun. Without it an existing artifact is refused — after
+    removing shards left beside it: the main file is written last, so they are what the finished run's
+    interrupted clean-up left, and nothing else reads them."""
+    from rogctl.core.dataset import ShardStore, sibling_path
+
+    refuse_overwrite(out, True, suffix=".parquet")  # a path of the right kind that can be written
+    store = ShardStore(out)
+    if force:
+        for path in (*(sibling_path(out, t) for t in tables), out):
+            path.unlink(missing_ok=True)
+        store.remove()
+    elif out.exists():
+        left = store.exists()
+        if left:
+            store.remove()
+        note = f" (its run finished; the shards its clean-up left, {store.parts_dir.name}/, were removed)" if left else ""
+        raise UserError(f"{out} exists{note}; pass --force to overwrite it (or choose another --out)")
+
+
 def titled_table(title: str):
     """A rich ``Table`` at least as wide as its title: rich wraps a title to the table's width, and a
     narrow summary (three columns of numbers) otherwise split its title over two lines."""
@@ -203,16 +228,18 @@ def progress_bar(*columns: str | ProgressColumn) -> Iterator[Progress]:
 
 
 @contextmanager
-def route_progress(stage: str, label: str, total: int, out: Path, unit: str) -> Iterator[Callable[[str, int], None]]:
-    """A progress bar over a stage's routes with a running count of ``unit`` (samples, frames); routes
-    already done in ``out``'s shards count from the start. Yields ``on_route(route_id, count)``."""
+def route_progress(stage: str, label: str, total: int, out: Path, unit: str, table: str) -> Iterator[Callable[[str, int], None]]:
+    """A progress bar over a stage's routes with a running count of ``unit`` (samples, frames: rows of
+    ``table``); routes already done in ``out``'s shards count from the start, with their rows. Yields
+    ``on_route(route_id, count)``."""
     from rogctl.core.dataset import ShardStore
 
+    store = ShardStore(out)
     columns = (TextColumn(f"[bold]{stage}[/] {{task.description}}"), BarColumn(), MofNCompleteColumn(), TextColumn(f"{{task.fields[n]}} {unit}"), TimeElapsedColumn())
     with progress_bar(*columns) as bar:
-        task = bar.add_task(label, total=total, n=0)
-        bar.update(task, advance=len(ShardStore(out).done_routes()))
-        n = [0]
+        n = [len(store.done_column(table, "route_id"))]
+        task = bar.add_task(label, total=total, n=n[0])
+        bar.update(task, advance=len(store.done_routes()))
 
         def on_route(route_id: str, count: int) -> None:
             n[0] += count

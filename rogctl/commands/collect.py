@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers, titled_table, world_config
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, prepare_stage_output, route_progress, start_route_workers, titled_table, world_config
 
 
 def collect(
@@ -27,12 +27,11 @@ def collect(
     address: str = AddressOption,
     max_frames: int = typer.Option(None, "--max-frames", min=1, help="Frame cap per route (default: the profile's)."),
     seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Recorded seed (scenes are seeded by their routes)."),
-    force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
+    force: bool = typer.Option(False, "--force", help="Remove an existing output and its unfinished shards first, then run."),
 ) -> None:
     """Collect labelled samples on the train routes: pre-training (--driver expert) or DAgger (--trigger)."""
     start_route_workers(workers, backend)
     from rogctl.core.collect import CollectConfig, DaggerConfig, run_collect_dagger, run_collect_expert
-    from rogctl.core.dataset import ShardStore
     from rogctl.core.driver import EXPERT_DRIVERS
     from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes, dagger_routes
@@ -69,9 +68,7 @@ def collect(
         raise UnknownName(f"unknown benchmark '{benchmark}'; valid: {', '.join(BENCHMARKS)}")
     check_backend(backend, address)
     prof = load_profile_or_fail(profile)
-    refuse_overwrite(out, force, suffix=".parquet")
-    if force:
-        ShardStore(out).remove()
+    prepare_stage_output(out, force, () if driver else ("takeovers",))
     common = dict(
         out=out, profile=prof, expert=expert, benchmark=benchmark, workers=workers or default_workers(), backend=backend, address=address,
         max_frames=max_frames or int(prof["collect"]["max_frames"]), world=world_config(prof),
@@ -90,7 +87,7 @@ def collect(
         cfg = DaggerConfig(model=model, mode=trigger, expert_options=options, triggers=TriggerConfig(**windows), **common)
         run, label = run_collect_dagger, f"{trigger} takeovers, {model.stem} + {expert}"
     total = len(benchmark_routes(benchmark, prof) if trigger is None else dagger_routes(benchmark, prof))
-    with route_progress("collect", label, total, out, "samples") as on_route:
+    with route_progress("collect", label, total, out, "samples", "samples") as on_route:
         result = run(cfg, on_route)
     if result.failures:
         print_failed_routes(result.failures)

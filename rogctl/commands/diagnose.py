@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, refuse_overwrite, route_progress, start_route_workers, titled_table, world_config
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, prepare_stage_output, route_progress, start_route_workers, titled_table, world_config
 
 PAPER = {("pre-takeover", 20): 43.18, ("pre-takeover", 40): 29.58, ("post-takeover", 40): 0.47}
 
@@ -22,11 +22,10 @@ def diagnose(
     backend: str = BackendOption,
     address: str = AddressOption,
     max_frames: int = typer.Option(None, "--max-frames", min=1, help="Frame cap per route."),
-    force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
+    force: bool = typer.Option(False, "--force", help="Remove an existing output and its unfinished shards first, then run."),
 ) -> None:
     """Collision-triggered PDM-Lite takeovers; roll out every window frame's plan and count collisions."""
     start_route_workers(workers, backend)
-    from rogctl.core.dataset import ShardStore
     from rogctl.core.diagnose import DiagnoseConfig, run_diagnose
     from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.policy.checkpoint import load_checkpoint
@@ -43,14 +42,12 @@ def diagnose(
     load_checkpoint(model)
     check_backend(backend, address)
     prof = load_profile_or_fail(profile)
-    refuse_overwrite(out, force, suffix=".parquet")
-    if force:
-        ShardStore(out).remove()
+    prepare_stage_output(out, force)
     cfg = DiagnoseConfig(out=out, profile=prof, model=model, windows=windows, post_window=post_window, benchmark=benchmark,
                          workers=workers or default_workers(), backend=backend, address=address, max_frames=max_frames or int(prof["collect"]["max_frames"]),
                          world=world_config(prof), command=tuple(command_line()))
     total = len(dagger_routes(benchmark, prof))
-    with route_progress("diagnose", "routes", total, out, "frames") as on_route:
+    with route_progress("diagnose", "routes", total, out, "frames", "diagnose") as on_route:
         result = run_diagnose(cfg, on_route)
     if result.failures:
         print_failed_routes(result.failures)

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, progress_bar, refuse_overwrite, start_route_workers, titled_table, world_config
+from rogctl.commands._common import AddressOption, BackendOption, ProfileOption, UserError, command_line, console, load_profile_or_fail, print_failed_routes, prepare_stage_output, progress_bar, start_route_workers, titled_table, world_config
 
 
 def evaluate(
@@ -22,7 +22,7 @@ def evaluate(
     no_expansion: bool = typer.Option(False, "--no-expansion", help="RoG expert without solution-space expansion."),
     no_fov_alignment: bool = typer.Option(False, "--no-fov-alignment", help="RoG expert planning with privileged (all) actors."),
     seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Seed of the bootstrap CIs."),
-    force: bool = typer.Option(False, "--force", help="Overwrite an existing output and discard unfinished shards."),
+    force: bool = typer.Option(False, "--force", help="Remove an existing output and its unfinished shards first, then run."),
 ) -> None:
     """Drive every route of a benchmark and score it with the leaderboard's rules."""
     start_route_workers(workers, backend)
@@ -47,11 +47,7 @@ def evaluate(
         load_checkpoint(Path(driver))  # the student loads lazily in the workers: check the file here
     check_backend(backend, address)
     out = out or Path("data/eval") / f"{driver_name(driver)}_{benchmark}.parquet"
-    refuse_overwrite(out, force, suffix=".parquet")
-    if force:
-        from rogctl.core.dataset import ShardStore
-
-        ShardStore(out).remove()
+    prepare_stage_output(out, force, ("events", "frames"))
     cfg = EvalConfig(
         benchmark=benchmark,
         driver=driver,
@@ -67,17 +63,18 @@ def evaluate(
         seed=seed,
     )
     total = len(benchmark_routes(benchmark, prof))
-    ds_so_far: list[float] = []
+    from rogctl.core.dataset import ShardStore
+
+    store = ShardStore(out)
+    ds_so_far: list[float] = store.done_column("routes", "ds")  # a resumed run's finished routes count too
     with progress_bar(TextColumn("[bold]evaluate[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("DS so far {task.fields[ds]}"), TimeElapsedColumn()) as bar:
-        task = bar.add_task(f"{driver_name(driver)} on {benchmark}", total=total, ds="–")
+        task = bar.add_task(f"{driver_name(driver)} on {benchmark}", total=total, ds=f"{sum(ds_so_far) / len(ds_so_far):.1f}" if ds_so_far else "–")
 
         def on_route(route_id: str, row: dict) -> None:
             ds_so_far.append(row["ds"])
             bar.update(task, advance=1, ds=f"{sum(ds_so_far) / len(ds_so_far):.1f}")
 
-        from rogctl.core.dataset import ShardStore
-
-        bar.update(task, advance=len(ShardStore(out).done_routes()))
+        bar.update(task, advance=len(store.done_routes()))
         result = run_evaluate(cfg, on_route)
     if result.failures:
         print_failed_routes(result.failures)

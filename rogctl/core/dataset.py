@@ -493,6 +493,17 @@ class ShardStore:
             return set()
         return {unquote(p.name[: -len(".done")]) for p in self.parts_dir.glob("*.done") if p.is_file()}
 
+    def done_column(self, table_name: str, column: str) -> list:
+        """``column`` of ``table_name`` over the finished routes' shards (what a resumed run's progress
+        starts from); a shard that cannot be read is left out here — assembling reports it."""
+        values: list = []
+        for route_id in sorted(self.done_routes()):
+            try:
+                values += pq.read_table(self.shard_path(route_id, table_name), columns=[column]).column(column).to_pylist()
+            except (OSError, pa.ArrowException, KeyError):
+                continue
+        return values
+
     def claim(self, run: Mapping[str, Any]) -> None:
         """Tie the shards to the run that writes them: ``run``, a JSON description of everything a shard
         depends on (compared after a JSON round trip). Without finished routes the directory is this
@@ -569,10 +580,26 @@ class ShardStore:
         table = pa.concat_tables(parts) if parts else schema.empty()
         return write_table(out_path, table, schema_name, provenance)
 
+    @property
+    def _removing_dir(self) -> Path:
+        return self.parts_dir.with_name(self.parts_dir.name + ".removing")
+
+    def exists(self) -> bool:
+        """Whether shards (or a removal interrupted half-way) are left of this artifact."""
+        return self.parts_dir.exists() or self._removing_dir.exists()
+
     def remove(self) -> None:
-        """Delete the shard directory (after the final files are assembled)."""
+        """Delete the shard directory (after the final files are assembled, or on ``--force``).
+
+        It is first renamed aside (atomic), so that a process killed while deleting leaves either the
+        whole directory or none of it: never a half-deleted one that a rerun would take for a run's
+        shards (``FILE.parts.removing/`` is never read, and goes at the next removal)."""
         if self.parts_dir.exists():
-            shutil.rmtree(self.parts_dir)
+            if self._removing_dir.exists():
+                shutil.rmtree(self._removing_dir)
+            os.replace(self.parts_dir, self._removing_dir)
+        if self._removing_dir.exists():
+            shutil.rmtree(self._removing_dir)
 
 
 # ------------------------------------------------------------------------------------------------------
