@@ -237,6 +237,25 @@ def test_an_interrupted_training_leaves_its_last_epoch_beside_the_checkpoint_pat
     assert not (tmp_path / "m.partial.pt").exists() and not (tmp_path / "m.log.partial.parquet").exists()
 
 
+def test_the_checkpoint_is_promoted_last_so_a_finished_model_always_has_its_log(tmp_path, samples, monkeypatch):
+    """Stopped between the final log and the checkpoint's promotion, the training leaves the log and the
+    partial checkpoint, never a MODEL.pt without its log (which the report reads for the training cost)."""
+    import os
+
+    real_replace = os.replace
+
+    def stop_at_the_checkpoint(src, dst):
+        if str(dst).endswith("m.pt"):
+            raise KeyboardInterrupt
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(train_module.os, "replace", stop_at_the_checkpoint)
+    with pytest.raises(KeyboardInterrupt):
+        run_finetune(scratch(tmp_path, samples, epochs=2))
+    assert not (tmp_path / "m.pt").exists() and (tmp_path / "m.partial.pt").exists()
+    assert read_table(tmp_path / "m.log.parquet", "train_log").num_rows > 0
+
+
 def test_config_needs_exactly_one_of_init_and_from_scratch(tmp_path, samples):
     with pytest.raises(ValueError, match="exactly one"):
         FinetuneConfig(data=[samples], out=tmp_path / "m.pt")
@@ -295,3 +314,12 @@ def test_the_cli_says_where_an_interrupted_training_left_its_last_epoch(tmp_path
     assert exit_.value.code == 130
     err = capsys.readouterr().err
     assert "interrupted before training ended" in err and "m.pt was not written" in err and "m.partial.pt" in err
+
+    def finished_then_interrupted(cfg, progress=None, on_start=None):  # Ctrl-C after the checkpoint appeared
+        cfg.out.write_bytes(b"a finished checkpoint")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_module, "run_finetune", finished_then_interrupted)
+    with pytest.raises(SystemExit):
+        main(["finetune", str(samples), "--from-scratch", "--out", str(tmp_path / "n.pt"), "--profile", "quick"])
+    assert "interrupted after training ended: " in capsys.readouterr().err

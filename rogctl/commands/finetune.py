@@ -47,7 +47,12 @@ def finetune(
         val_fraction=(0.1 if from_scratch else 0.0) if val_fraction is None else val_fraction,
         command=command_line(), profile=prof["name"],
     )
-    on_interrupt(f"interrupted before training ended: {out} was not written; finished epochs, if any, are in {partial_path_for(out)} (a rerun starts over)")
+    def interrupted() -> str:
+        if out.exists():  # the checkpoint appears last, after its log
+            return f"interrupted after training ended: {out} and its log were written"
+        return f"interrupted before training ended: {out} was not written; finished epochs, if any, are in {partial_path_for(out)} (a rerun starts over)"
+
+    on_interrupt(interrupted)
     with progress_bar(TextColumn("[bold]finetune[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn()) as bar:
         task = bar.add_task("steps", total=None, loss="–")
         try:

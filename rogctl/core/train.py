@@ -349,9 +349,10 @@ def run_finetune(
             if step >= total_steps:
                 break
 
-    # 6. the finished checkpoint and its log
-    os.replace(partial, cfg.out)
+    # 6. the finished log, then the checkpoint: the checkpoint path is the last to appear, so a finished
+    # checkpoint always has its log beside it (a process killed in between leaves the partial checkpoint)
     table = write_log(final=True)
+    os.replace(partial, cfg.out)
     partial_log_path_for(cfg.out).unlink(missing_ok=True)
     return FinetuneResult(
         checkpoint=cfg.out,
