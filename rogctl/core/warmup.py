@@ -36,6 +36,7 @@ nothing but a failed fork's traceback, which the flush keeps.
 from __future__ import annotations
 
 import atexit
+import signal
 import sys
 
 from rogctl.core.process_exit import exit_now
@@ -66,10 +67,6 @@ def warm_up() -> bool:
     return True
 
 
-#: Whether the warm-up of this process ran (False: it raised; the worker then warms up on its first route).
-WARMED = warm_up()
-
-
 def _in_forkserver() -> bool:
     """Whether this is the process pool's forkserver importing its preload (``multiprocessing.forkserver.main``
     is on the stack): the one process whose exit this module takes over."""
@@ -83,5 +80,15 @@ def _in_forkserver() -> bool:
     return False
 
 
-if _in_forkserver():
+IN_FORKSERVER = _in_forkserver()
+if IN_FORKSERVER:
+    # multiprocessing's forkserver ignores Ctrl-C, but only once its preload (this warm-up, ~1.5 s) is
+    # done: a Ctrl-C meant for the stage would stop it here with a traceback mixed into the stage's
+    # own message. The stage handles Ctrl-C, and the server exits when the stage has gone.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+#: Whether the warm-up of this process ran (False: it raised; the worker then warms up on its first route).
+WARMED = warm_up()
+
+if IN_FORKSERVER:
     atexit.register(exit_now, 0)  # registered last, so it runs first: the server's other exit handlers have nothing to do
