@@ -39,7 +39,29 @@ import atexit
 import signal
 import sys
 
-from rogctl.core.process_exit import exit_now
+
+def _in_forkserver() -> bool:
+    """Whether this is the process pool's forkserver importing its preload (``multiprocessing.forkserver.main``
+    is on the stack): the one process whose exit this module takes over."""
+    from multiprocessing import forkserver
+
+    frame = sys._getframe()
+    while frame is not None:
+        if frame.f_code is forkserver.main.__code__:
+            return True
+        frame = frame.f_back
+    return False
+
+
+IN_FORKSERVER = _in_forkserver()
+if IN_FORKSERVER:
+    # multiprocessing's forkserver ignores Ctrl-C, but only once its preload (this warm-up, ~1.5 s) is
+    # done: a Ctrl-C meant for the stage would stop it here with a traceback mixed into the stage's
+    # own message. The stage handles Ctrl-C, and the server exits when the stage has gone. (First
+    # thing in the module: the window before it is the server's interpreter start-up alone.)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+from rogctl.core.process_exit import exit_now  # noqa: E402
 
 #: Modules that route stages' tasks pickle by reference (imported, not only warmed up).
 STAGE_MODULES = ("rogctl.core.evaluate", "rogctl.core.collect", "rogctl.core.diagnose")
@@ -66,26 +88,6 @@ def warm_up() -> bool:
         return False
     return True
 
-
-def _in_forkserver() -> bool:
-    """Whether this is the process pool's forkserver importing its preload (``multiprocessing.forkserver.main``
-    is on the stack): the one process whose exit this module takes over."""
-    from multiprocessing import forkserver
-
-    frame = sys._getframe()
-    while frame is not None:
-        if frame.f_code is forkserver.main.__code__:
-            return True
-        frame = frame.f_back
-    return False
-
-
-IN_FORKSERVER = _in_forkserver()
-if IN_FORKSERVER:
-    # multiprocessing's forkserver ignores Ctrl-C, but only once its preload (this warm-up, ~1.5 s) is
-    # done: a Ctrl-C meant for the stage would stop it here with a traceback mixed into the stage's
-    # own message. The stage handles Ctrl-C, and the server exits when the stage has gone.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 #: Whether the warm-up of this process ran (False: it raised; the worker then warms up on its first route).
 WARMED = warm_up()
