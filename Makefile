@@ -133,4 +133,4 @@ endef
 $(foreach s,$(STUDENTS),$(eval $(call EVAL_STUDENT,$(s))))
 
 clean-data:
-	rm -rf $(D)/*.parquet $(D)/*.parts $(D)/eval $(D)/models $(D)/variants
+	rm -rf $(D)/*.parquet $(D)/*.parts $(D)/*.parts.removing $(D)/eval $(D)/models $(D)/variants
