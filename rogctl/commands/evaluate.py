@@ -27,7 +27,8 @@ def evaluate(
     """Drive every route of a benchmark and score it with the leaderboard's rules."""
     start_route_workers(workers, backend)
     from rogctl.core.driver import driver_name, make_driver
-    from rogctl.core.evaluate import EvalConfig, run_evaluate, summarize_routes
+    from rogctl.core.dataset import MAIN_TABLE, ShardStore
+    from rogctl.core.evaluate import TABLES, EvalConfig, run_evaluate, summarize_routes
     from rogctl.core.parallel import check_backend, default_workers
     from rogctl.core.sim.benchmarks import BENCHMARKS, benchmark_routes
     from rogctl.core.sim.scenarios import UnknownName
@@ -47,7 +48,7 @@ def evaluate(
         load_checkpoint(Path(driver))  # the student loads lazily in the workers: check the file here
     check_backend(backend, address)
     out = out or Path("data/eval") / f"{driver_name(driver)}_{benchmark}.parquet"
-    prepare_stage_output(out, force, ("events", "frames"))
+    prepare_stage_output(out, force, tuple(name for name in TABLES if name != MAIN_TABLE))
     cfg = EvalConfig(
         benchmark=benchmark,
         driver=driver,
@@ -63,10 +64,8 @@ def evaluate(
         seed=seed,
     )
     total = len(benchmark_routes(benchmark, prof))
-    from rogctl.core.dataset import ShardStore
-
     store = ShardStore(out)
-    ds_so_far: list[float] = store.done_column("routes", "ds")  # a resumed run's finished routes count too
+    ds_so_far: list[float] = store.done_column(MAIN_TABLE, "ds")  # a resumed run's finished routes count too
     with progress_bar(TextColumn("[bold]evaluate[/] {task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("DS so far {task.fields[ds]}"), TimeElapsedColumn()) as bar:
         task = bar.add_task(f"{driver_name(driver)} on {benchmark}", total=total, ds=f"{sum(ds_so_far) / len(ds_so_far):.1f}" if ds_so_far else "–")
 

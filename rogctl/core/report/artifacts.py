@@ -10,6 +10,7 @@ into a :class:`MissingArtifact` naming the ``make`` target that builds it.
 from __future__ import annotations
 
 import contextlib
+import functools
 from collections.abc import Iterator
 from pathlib import Path, PurePosixPath
 
@@ -96,6 +97,11 @@ class MissingArtifact(ReportInputError):
 MAKE_DATA_DIR = Path("data")
 
 
+def make_data_variable(data_dir: Path) -> str:
+    """``" D=DIR"``, which points the Makefile at ``data_dir``; '' for its own :data:`MAKE_DATA_DIR`."""
+    return "" if Path(data_dir) == MAKE_DATA_DIR else f" D={Path(data_dir).as_posix()}"
+
+
 #: Columns read per samples file: the report never needs the observation or label lists, except
 #: for the replanning-event figure (which adds them, see ``Artifacts.samples``).
 SAMPLE_SUMMARY_COLUMNS = ["run_id", "route_id", "event_id", "phase", "trigger", "event_type", "ttc", "source"]
@@ -126,14 +132,16 @@ class Artifacts:
         data folder; elsewhere with that folder as ``D`` — and the built-in ``PROFILE`` its pre-training
         data was made with, when known — as ``make paper`` runs ``D=data/paper PROFILE=paper``."""
         target = make_target(rel)
-        if self.data_dir == MAKE_DATA_DIR:
+        variables = make_data_variable(self.data_dir)
+        if not variables:
             return f"make {target}"
-        d = self.data_dir.as_posix()
-        profile = self._builtin_profile()
-        return f"make D={d}{f' PROFILE={profile}' if profile else ''} {d}/{target.split('/', 1)[1]}"
+        profile = self._builtin_profile
+        return f"make{variables}{f' PROFILE={profile}' if profile else ''} {self.data_dir.as_posix()}/{target.split('/', 1)[1]}"
 
+    @functools.cached_property
     def _builtin_profile(self) -> str | None:
-        """The built-in profile (quick, paper) of the pre-training data here; None if unknown or a file."""
+        """The built-in profile (quick, paper) of the pre-training data here; None if unknown or a file.
+        Read once: every missing input's hint asks for it."""
         from rogctl.profiles import profile_names
 
         try:
