@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from rogctl.core import metrics
 from rogctl.core.evaluate import score_route
 from rogctl.core.metrics import (
+    EFFICIENCY_MAX_PCT,
     INFRACTION_TYPES,
     ComfortLimits,
     PenaltyFactors,
@@ -153,35 +154,45 @@ def test_min_speed_frames_without_traffic_count_for_neither_mean():
         min_speed_checkpoints(ego, bg, progress[:-1], 200.0)
 
 
-def test_efficiency_is_mean_ratio_over_checkpoints():
-    t = 200
-    ego = np.full(t, 6.0)
-    bg = np.full(t, 8.0)
-    assert efficiency(ego, bg) == pytest.approx(75.0)
+def test_efficiency_is_the_mean_of_twenty_min_speed_checkpoints():
+    """Bench2Drive runs LB2's min-speed test with 20 checkpoints along the route and averages them."""
+    rng = np.random.default_rng(3)
+    progress = np.cumsum(rng.uniform(0.0, 1.0, 500))
+    ego, bg = rng.uniform(0.0, 12.0, 500), np.where(rng.random(500) < 0.2, np.nan, rng.uniform(4.0, 12.0, 500))
+    pct, _ = min_speed_checkpoints(ego, bg, progress, float(progress[-1]) + 1.0, n=20)
+    assert len(pct) >= 19
+    assert efficiency(ego, bg, progress, float(progress[-1]) + 1.0) == pytest.approx(pct.mean())
+    t = 200  # constant speeds: every checkpoint at 6 / 8
+    assert efficiency(np.full(t, 6.0), np.full(t, 8.0), np.arange(float(t)), float(t)) == pytest.approx(75.0)
 
 
-def test_efficiency_averages_per_checkpoint_ratios_not_the_ratio_of_means():
-    ego = np.concatenate([np.full(100, 5.0), np.full(100, 3.0)])
-    bg = np.concatenate([np.full(100, 10.0), np.full(100, 4.0)])
-    # 2 chunks of 100 frames: (5/10 + 3/4) / 2 = 62.5 %, not mean(ego)/mean(bg) = 4/7 = 57.14 %
-    assert efficiency(ego, bg, n=2) == pytest.approx(62.5)
-    assert efficiency(ego, bg) == pytest.approx(62.5)  # n=20: 10 chunks at 50 %, 10 at 75 %
-    # n=3: edges (k·200)//3 = 0, 66, 133, 200. Chunk 1 (frames 66..132) straddles the change: frames
-    # 66..99 (34) at 5 vs 10, frames 100..132 (33) at 3 vs 4 -> ratio of that chunk's means
-    # (34·5 + 33·3) / (34·10 + 33·4) = 269/472 (not the mean of per-frame ratios).
-    expected = (0.5 + 269.0 / 472.0 + 0.75) / 3 * 100.0
-    assert efficiency(ego, bg, n=3) == pytest.approx(expected)
+def test_efficiency_charges_standing_still_to_the_checkpoint_it_happens_in():
+    # 1 m per frame along 100 m at the traffic's 10 m/s, 300 frames stood at 50 m: the checkpoints close
+    # every 6 frames (progress > 5 m past the last); the one from frame 48 to 354 holds the 300 standing
+    # frames and 6 driving ones: 60 / 306 of the speed, 1.96 %; the 16 others score 100 %:
+    # (16 · 100 + 1.96) / 17 = 94.23 % — not the share of time spent driving (100 / 400 frames of chunks).
+    ego = np.concatenate([np.full(50, 10.0), np.zeros(300), np.full(50, 10.0)])
+    progress = np.concatenate([np.arange(50.0), np.full(300, 50.0), 50.0 + np.arange(50.0)])
+    assert efficiency(ego, np.full(400, 10.0), progress, 100.0) == pytest.approx((16 * 100.0 + 1.96) / 17)
 
 
-def test_efficiency_skips_checkpoints_with_stopped_background():
-    ego = np.concatenate([np.full(100, 5.0), np.full(100, 3.0)])
-    bg = np.concatenate([np.full(100, 10.0), np.zeros(100)])
-    assert efficiency(ego, bg, n=20) == pytest.approx(50.0)
+def test_efficiency_checkpoints_without_traffic_score_100_and_absurd_ratios_are_dropped():
+    progress = np.arange(200.0)
+    ego = np.full(200, 5.0)
+    bg = np.concatenate([np.full(100, np.nan), np.full(100, 10.0)])  # no vehicle near in the first half
+    pct, _ = min_speed_checkpoints(ego, bg, progress, 200.0, n=20)
+    assert 100.0 in pct and 50.0 in pct
+    assert efficiency(ego, bg, progress, 200.0) == pytest.approx(pct.mean())
+    crawl = np.concatenate([np.full(100, 0.005), np.full(100, 10.0)])  # traffic crawling at 5 mm/s
+    pct, _ = min_speed_checkpoints(ego, crawl, progress, 200.0, n=20)
+    assert pct.max() > EFFICIENCY_MAX_PCT  # 5 / 0.005 → 100 000 %: Bench2Drive drops such checkpoints
+    assert efficiency(ego, crawl, progress, 200.0) == pytest.approx(pct[pct <= EFFICIENCY_MAX_PCT].mean())
 
 
-def test_efficiency_of_empty_route_is_nan():
-    assert math.isnan(efficiency(np.zeros(0), np.zeros(0)))
-    assert math.isnan(efficiency(np.ones(5), np.zeros(5)))
+def test_efficiency_of_a_route_without_a_checkpoint_is_nan():
+    assert math.isnan(efficiency(np.zeros(0), np.zeros(0), np.zeros(0), 100.0))
+    # blocked after 3 m of 100: no checkpoint (5 m) reached, and not 95 % of the route
+    assert math.isnan(efficiency(np.ones(50), np.ones(50), np.minimum(np.arange(50.0), 3.0), 100.0))
 
 
 # --- comfort --------------------------------------------------------------------------------------------
@@ -391,7 +402,7 @@ def _spec(benchmark: str) -> RouteSpec:
     return RouteSpec(f"{benchmark}_cut_in_0", benchmark, benchmark, "cut_in", "base", 3, "Emergency Brake", "")
 
 
-def _finished_world(speed, background, traffic, progress, events, *, length_m, rc, driven_m, outside_m, end_reason):
+def _finished_world(speed, traffic, progress, events, *, length_m, rc, driven_m, outside_m, end_reason):
     """A stand-in for a finished ``World``: just the attributes ``score_route`` reads. The ego drives a
     straight line at a constant 10 m/s (comfortable); ``speed`` is the logged speed column only."""
     t = len(speed)
@@ -400,7 +411,6 @@ def _finished_world(speed, background, traffic, progress, events, *, length_m, r
     state[:, 3] = speed
     log = {
         "state": state,
-        "background_speed": np.asarray(background, dtype=np.float64),
         "traffic_speed": np.asarray(traffic, dtype=np.float64),
         "progress_m": np.asarray(progress, dtype=np.float64),
     }
@@ -414,9 +424,10 @@ def _finished_world(speed, background, traffic, progress, events, *, length_m, r
 def test_score_route_collision_and_off_lane_driving():
     t = 200
     speed = np.concatenate([np.full(100, 5.0), np.full(100, 8.0)])
-    background = np.concatenate([np.full(100, 10.0), np.full(100, np.nan)])  # no moving traffic near later
+    traffic = np.concatenate([np.full(100, 10.0), np.full(100, np.nan)])  # no vehicle near later
+    progress = np.linspace(0.0, 160.0, t)
     events = [InfractionEvent(40, "collision_vehicle", 7, 4.5), InfractionEvent(120, "outside_lanes", -1, 30.0)]
-    world = _finished_world(speed, background, background, np.linspace(0.0, 160.0, t), events,
+    world = _finished_world(speed, traffic, progress, events,
                             length_m=200.0, rc=80.0, driven_m=200.0, outside_m=30.0, end_reason="frame_cap")
     frames = [(0, 5.0, math.inf, 1.5, "driver"), (1, 5.0, 2.0, math.inf, "driver")]
     out = score_route(world, _spec("id"), "rog", frames, wall_s=1.25)
@@ -427,8 +438,12 @@ def test_score_route_collision_and_off_lane_driving():
     assert row["penalty"] == pytest.approx(0.51)
     assert row["ds"] == pytest.approx(80.0 * 0.51)  # DS = RC × P = 40.8
     assert row["success"] is False and row["rc"] == 80.0
-    # efficiency over the frames with moving traffic only: 100 frames at 5 vs 10 m/s -> 50 %
-    assert row["efficiency"] == pytest.approx(50.0)
+    # efficiency: checkpoints of 10 m, each 13 frames at 0.80 m a frame: the 8 to frame 104 at 5 vs
+    # 10 m/s (the 8th's frames past 100 have no traffic and count for neither mean), the 7 after without
+    # traffic at 100 %; at 160 of 200 m the open one is not scored
+    pct, _ = min_speed_checkpoints(speed, traffic, progress, 200.0, n=20)
+    np.testing.assert_array_equal(pct, [50.0] * 8 + [100.0] * 7)
+    assert row["efficiency"] == pytest.approx((8 * 50.0 + 7 * 100.0) / 15)
     assert row["comfort"] == 100.0  # straight line at constant speed
     assert (row["outside_lanes_m"], row["driven_m"], row["frames"], row["end_reason"]) == (30.0, 200.0, 200, "frame_cap")
     assert (row["route_id"], row["benchmark"], row["driver"], row["wall_s"]) == ("id_cut_in_0", "id", "rog", 1.25)
@@ -441,11 +456,11 @@ def test_score_route_collision_and_off_lane_driving():
 
 def test_score_route_clean_completed_route_succeeds():
     t = 100
-    world = _finished_world(np.full(t, 6.0), np.full(t, 8.0), np.full(t, 8.0), np.linspace(0.0, 100.0, t), [],
+    world = _finished_world(np.full(t, 6.0), np.full(t, 8.0), np.linspace(0.0, 100.0, t), [],
                             length_m=100.0, rc=100.0, driven_m=100.0, outside_m=0.0, end_reason="completed")
     (row,) = score_route(world, _spec("id"), "pdm_lite", [], 0.0)["routes"]
     assert row["penalty"] == 1.0 and row["ds"] == pytest.approx(100.0) and row["success"] is True
-    assert row["efficiency"] == pytest.approx(75.0)  # 6 / 8 in every chunk
+    assert row["efficiency"] == pytest.approx(75.0)  # 6 / 8 at every checkpoint
 
 
 def _slow_long_route():
@@ -453,9 +468,8 @@ def _slow_long_route():
     # progress 399 > 95 % of 400), as in test_min_speed_checkpoints_close_a_quarter_of_the_route_apart.
     t = 400
     speed = np.concatenate([np.full(101, 5.0), np.full(101, 10.0), np.full(101, 8.0), np.full(97, 6.0)])
-    traffic = np.full(t, 10.0)  # every vehicle near, stopped ones too: LB2 min speed's reference
-    background = np.full(t, 20.0)  # moving vehicles only: efficiency's reference
-    return _finished_world(speed, background, traffic, np.arange(400.0), [],
+    traffic = np.full(t, 10.0)  # every vehicle near, stopped ones too: the min speed's and efficiency's reference
+    return _finished_world(speed, traffic, np.arange(400.0), [],
                            length_m=400.0, rc=100.0, driven_m=400.0, outside_m=0.0, end_reason="completed")
 
 
@@ -473,9 +487,14 @@ def test_score_route_long_benchmark_min_speed_penalty_applied_once():
     assert row["penalty"] == pytest.approx(0.85 * 0.94 * 0.88)
     assert row["ds"] == pytest.approx(100.0 * 0.70312)
     assert row["success"] is True  # complete, and min speed is the one infraction success ignores
-    # efficiency vs the 20 m/s moving traffic: 20 equal chunks and a constant background, so the mean of
-    # chunk ratios is mean(ego)/20 = (101·5 + 101·10 + 101·8 + 97·6)/400/20 = 7.2625/20 = 36.3125 %
-    assert row["efficiency"] == pytest.approx(36.3125)
+    # efficiency: the same test with 20 checkpoints of 20 m, each 21 frames (the last one closed at the
+    # end, one frame): frames 0–83 at 5 of 10 m/s, then 84–104 = 17 at 5 and 4 at 10 → 125/210 = 59.52 %,
+    # 105–188 at 10, 189–209 = 13 at 10 and 8 at 8 → 92.38 %, 210–293 at 8, 294–314 = 9 at 8 and 12 at 6 →
+    # 68.57 %, 315–399 at 6; mean (4·50 + 59.52 + 4·100 + 92.38 + 4·80 + 68.57 + 5·60) / 20 = 72.0235 %
+    pct, close = min_speed_checkpoints(_slow_long_route().log.arrays()["state"][:, 3], np.full(400, 10.0), np.arange(400.0), 400.0, n=20)
+    np.testing.assert_array_equal(close, [21 * k for k in range(1, 20)] + [400])
+    np.testing.assert_array_equal(pct, [50.0] * 4 + [59.52] + [100.0] * 4 + [92.38] + [80.0] * 4 + [68.57] + [60.0] * 5)
+    assert row["efficiency"] == pytest.approx(72.0235)
 
 
 def test_score_route_min_speed_only_on_the_long_benchmark():

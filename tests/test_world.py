@@ -160,9 +160,9 @@ def test_stopping_at_red_is_no_infraction_and_npcs_queue():
     assert npc.speed < 0.5 and npc.position[0] < 150.0  # IDM stopped at the red stop line
 
 
-def test_lb2_min_speed_traffic_counts_stopped_vehicles_efficiency_traffic_does_not():
-    """LB2's MinimumSpeedRouteTest averages every background vehicle, stopped ones included; the
-    efficiency background only moving ones (DESIGN §9)."""
+def test_background_traffic_speed_counts_stopped_vehicles():
+    """LB2's MinimumSpeedRouteTest — the min speed's and Bench2Drive efficiency's reference — averages
+    every background vehicle, stopped ones included (DESIGN §9)."""
     b = _straight_scene()
     lane = b.network.get_lane(("a", "b", 1))
     light = TrafficLight(1, ("a", "b", 1), 60.0, 0, lane.position(60.0, 0.0), 0.0)
@@ -174,7 +174,6 @@ def test_lb2_min_speed_traffic_counts_stopped_vehicles_efficiency_traffic_does_n
     speeds = world.actors().speed
     log = world.log.arrays()
     assert log["traffic_speed"][0] == pytest.approx(speeds.mean()) and speeds.min() < 0.5 < speeds.max()
-    assert log["background_speed"][0] == pytest.approx(speeds[speeds > 0.5].mean())
 
 
 def test_leaving_the_road_is_outside_lanes():

@@ -45,8 +45,6 @@ def score_route(world: World, spec: RouteSpec, driver: str, frames: list[tuple],
     """Score a finished route. ``frames``: per-frame (frame, ego_speed, ttc, rttc, controller)."""
     log = world.log.arrays()
     speed = log["state"][:, 3]
-    background = log["background_speed"]
-    has_bg = np.isfinite(background)
     events = [{"route_id": spec.route_id, "driver": driver, "frame": e.frame, "type": e.type, "actor_id": e.actor_id if e.actor_id >= 0 else None, "value": float(e.value)} for e in world.events]
     min_speed_pcts = None
     if spec.benchmark == "long":  # LB2 min speed applies to the long benchmark only
@@ -74,7 +72,7 @@ def score_route(world: World, spec: RouteSpec, driver: str, frames: list[tuple],
         **{f"n_{t}": counts[t] for t in metrics.INFRACTION_TYPES},
         "outside_lanes_m": world.outside_m,
         "driven_m": world.driven_m,
-        "efficiency": metrics.efficiency(speed[has_bg], background[has_bg]),
+        "efficiency": metrics.efficiency(speed, log["traffic_speed"], log["progress_m"], world.route.length_m),
         "comfort": metrics.comfort(log["state"][:, 0], log["state"][:, 1], log["state"][:, 2], world.config.dt_s),
         "frames": world.frame,
         "wall_s": wall_s,

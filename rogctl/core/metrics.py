@@ -176,20 +176,6 @@ def is_success(rc_pct: float, counts: Mapping[str, int]) -> bool:
 # ------------------------------------------------------------------------------------------------------
 # speed ratios: LB2 min speed and Bench2Drive efficiency
 # ------------------------------------------------------------------------------------------------------
-def _chunk_means(values: np.ndarray, n: int) -> np.ndarray:
-    """Means (n,) of ``n`` contiguous, (near-)equal chunks of a (T,) series, via cumulative sums.
-
-    An empty chunk (T < n) has mean nan.
-    """
-    t = values.shape[0]
-    edges = (np.arange(n + 1) * t) // n
-    csum = np.concatenate([[0.0], np.cumsum(values, dtype=np.float64)])
-    sizes = np.diff(edges)
-    sums = csum[edges[1:]] - csum[edges[:-1]]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return sums / sizes
-
-
 def _speed_pair(ego_speed, background_speed) -> tuple[np.ndarray, np.ndarray]:
     ego = np.asarray(ego_speed, dtype=np.float64)
     bg = np.asarray(background_speed, dtype=np.float64)
@@ -238,22 +224,25 @@ def min_speed_checkpoints(
     return pct, close
 
 
-def efficiency(ego_speed, background_speed, n: int = 20) -> float:
-    """Bench2Drive efficiency: mean over ``n`` checkpoints of ego / background mean speed × 100.
+#: Bench2Drive's efficiency drops checkpoint percentages above this (a nearly stopped background makes
+#: the ratio meaningless): ``tools/efficiency_smoothness_benchmark.py``.
+EFFICIENCY_MAX_PCT = 1000.0
 
-    ego_speed, background_speed: (T,) m/s. Checkpoints are equal chunks of frames; a chunk whose
-    background is (nearly) stopped carries no information and is skipped. Returns a percentage
-    (may exceed 100), or nan when no chunk is usable (e.g. T == 0).
+
+def efficiency(ego_speed, background_speed, progress_m, route_length_m: float, n: int = 20) -> float:
+    """Bench2Drive efficiency: the mean percentage of its ``n`` = 20 min-speed checkpoints.
+
+    Bench2Drive runs LB2's min-speed test with 20 checkpoints instead of 4 and, instead of penalising
+    the slow ones, records every checkpoint; a route's efficiency is the mean of those percentages,
+    each ≤ :data:`EFFICIENCY_MAX_PCT` (``tools/efficiency_smoothness_benchmark.py``). So this is
+    :func:`min_speed_checkpoints` with ``n`` checkpoints — the same checkpoints along the route, the
+    same background (every vehicle near the ego, stopped ones too; a checkpoint without traffic
+    scores 100) — averaged. Arguments as there. Returns a percentage (may exceed 100), or nan where no
+    checkpoint was reached (Bench2Drive skips such a route).
     """
-    ego, bg = _speed_pair(ego_speed, background_speed)
-    if ego.size == 0:
-        return float("nan")
-    ego_mean = _chunk_means(ego, n)
-    bg_mean = _chunk_means(bg, n)
-    usable = np.nan_to_num(bg_mean, nan=0.0) > _STOPPED_MPS
-    if not usable.any():
-        return float("nan")
-    return float(np.mean(ego_mean[usable] / bg_mean[usable]) * 100.0)
+    pct, _ = min_speed_checkpoints(ego_speed, background_speed, progress_m, route_length_m, n=n)
+    pct = pct[pct <= EFFICIENCY_MAX_PCT]
+    return float(pct.mean()) if pct.size else float("nan")
 
 
 # ------------------------------------------------------------------------------------------------------

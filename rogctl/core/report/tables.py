@@ -569,10 +569,10 @@ def build_abilities(art: Artifacts, seed: int) -> ReportTable:
     return ReportTable(
         "abilities",
         "Efficiency, comfort and multi-ability success on id (paper Tab. 8)",
-        "Efficiency: ego / background speed over 20 checkpoints [%]; comfort: share of comfortable 20-frame "
-        "chunks [%]; multi-ability: success rate over the routes of each ability and their unweighted mean. "
-        "95 % bootstrap CIs over routes (the mean's stratified by ability); n = routes; n eff. = routes with "
-        "moving background traffic, the only ones whose efficiency is defined.",
+        "Efficiency: mean ego / background speed of the 20 checkpoints along the route [%]; comfort: share "
+        "of comfortable 20-frame chunks [%]; multi-ability: success rate over the routes of each ability and "
+        "their unweighted mean. 95 % bootstrap CIs over routes (the mean's stratified by ability); n = routes; "
+        "n eff. = routes that reached a checkpoint, the only ones whose efficiency is defined.",
         [Tabular(columns, _grouped(list(ids), row))],
         _missing_drivers_note(art, tuple(DRIVERS), "id"),
     )

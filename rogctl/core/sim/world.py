@@ -51,7 +51,6 @@ class WorldConfig:
     ego: EgoParams = EGO_PARAMS
     ego_noise: float = 0.0
     background_radius_m: float = 50.0  # vehicles this close define the background speed [m]
-    background_min_speed: float = 0.5  # ... if they move faster than this [m/s] (efficiency; LB2 min speed counts all)
     completion_tolerance_m: float = 1.0  # the route is complete this close to its end [m]
     progress_max_offset_m: float = 8.0  # route points farther than this laterally are not "passed" [m]
     cull_behind_m: float = 120.0  # background vehicles this far behind the ego are removed [m]
@@ -92,8 +91,7 @@ class FrameLog:
 
     state: list = field(default_factory=list)  # (4,) each
     controls: list = field(default_factory=list)  # (3,) each
-    background_speed: list = field(default_factory=list)  # moving vehicles near the ego [m/s] (efficiency)
-    traffic_speed: list = field(default_factory=list)  # every vehicle near the ego, stopped ones too [m/s] (LB2 min speed)
+    traffic_speed: list = field(default_factory=list)  # every vehicle near the ego, stopped ones too [m/s] (LB2 min speed, efficiency)
     speed_limit: list = field(default_factory=list)
     progress_m: list = field(default_factory=list)  # route progress after the frame [m]
 
@@ -101,7 +99,6 @@ class FrameLog:
         return {
             "state": np.array(self.state).reshape(-1, 4),
             "controls": np.array(self.controls).reshape(-1, 3),
-            "background_speed": np.array(self.background_speed, dtype=np.float64),
             "traffic_speed": np.array(self.traffic_speed, dtype=np.float64),
             "speed_limit": np.array(self.speed_limit, dtype=np.float64),
             "progress_m": np.array(self.progress_m, dtype=np.float64),
@@ -297,16 +294,13 @@ class World:
             self._outside_run_m = (self._outside_run_m or 0.0) + step_m
         else:
             self._close_excursion(events)
-        # 4. Background traffic speeds and the log. Efficiency's: moving vehicles near the ego (queued,
-        # stopped vehicles would make the efficiency ratio explode; a chunk with no moving traffic is
-        # skipped instead). LB2's min speed (MinimumSpeedRouteTest): every background vehicle, stopped
-        # ones too — LB2's background activity lives around the ego, here the vehicles within the radius.
+        # 4. The background traffic speed and the log. LB2's min speed and Bench2Drive's efficiency
+        # (MinimumSpeedRouteTest): every background vehicle, stopped ones too — LB2's background
+        # activity lives around the ego, here the vehicles within the radius.
         vehicle = actors.kind == ActorKind.VEHICLE
         near = vehicle & (np.hypot(*(actors.xy - state[:2]).T) <= self.config.background_radius_m) if len(actors) else np.zeros(0, bool)
-        moving = near & (actors.speed > self.config.background_min_speed)
         self.log.state.append(state)
         self.log.controls.append(self.ego.controls.copy())
-        self.log.background_speed.append(float(actors.speed[moving].mean()) if moving.any() else np.nan)
         self.log.traffic_speed.append(float(actors.speed[near].mean()) if near.any() else np.nan)
         self.log.speed_limit.append(float(self.route.speed_limit[self.route.index_at(self.progress_s)]))
         self.log.progress_m.append(self.progress_s)
