@@ -222,7 +222,7 @@ def test_violent_swerving_is_uncomfortable():
     assert score < 100.0
 
 
-def test_single_hard_brake_fails_only_its_chunks():
+def test_single_hard_brake_fails_only_its_chunk():
     # Constant speed, then a 0.5 s burst of -8 m/s² (beyond -4.05), then constant speed again.
     n = 200
     accel = np.zeros(n)
@@ -230,18 +230,38 @@ def test_single_hard_brake_fails_only_its_chunks():
     v = 20.0 + np.cumsum(accel) * DT
     x = np.cumsum(v) * DT
     score = comfort(x, np.zeros(n), np.zeros(n), dt=DT)
-    # Derivation (SG window 7, order 2): the 2nd-derivative weights (j²−4)/(42·dt²), j = −3..3, equal the
-    # central 2nd difference [1, −2, 1]/dt² convolved with w = (5, 10, 12, 10, 5)/42. The central 2nd
-    # difference of x at frame k is accel[k+1], so the smoothed accel at k = Σ_m w_m·accel[k+1+m]:
-    # nonzero only for frames 97..110, and −8·(27/42) = −5.14 < −4.05 at frame 99 (and 100..108, down
-    # to −8). The jerks (SG 1st derivative, ±3 frames) spread the disturbance to frames 94..113 at most.
-    # So chunk 4 (frames 80..99) and chunk 5 (100..119) fail, the other 8 of 10 pass: 8/10 = 80 %.
-    assert score == pytest.approx(80.0)
+    # Each 20-frame chunk is smoothed on its own (Bench2Drive): positions up to frame 99 lie on a line, so
+    # chunk 4 (frames 80..99) passes although the brake starts right after it; in chunk 5 (100..119) the
+    # central 2nd difference of x at frame k is accel[k+1] = −8 for k = 100..108, and the SG window-7
+    # weights w = (5, 10, 12, 10, 5)/42 of those differences give < −4.05 m/s². 9 of 10 chunks pass.
+    assert score == pytest.approx(90.0)
+    # with the brake straddling chunks 4 and 5, both fail
+    accel = np.zeros(n)
+    accel[95:105] = -8.0
+    v = 20.0 + np.cumsum(accel) * DT
+    assert comfort(np.cumsum(v) * DT, np.zeros(n), np.zeros(n), dt=DT) == pytest.approx(80.0)
+
+
+def test_comfort_does_not_judge_a_short_last_chunk():
+    # 205 frames: a hard brake in the last 5 frames, which are no full chunk: Bench2Drive skips them
+    n = 205
+    accel = np.zeros(n)
+    accel[200:] = -8.0
+    v = 20.0 + np.cumsum(accel) * DT
+    x = np.cumsum(v) * DT
+    assert comfort(x, np.zeros(n), np.zeros(n), dt=DT) == 100.0
+    # a route of at most one chunk is judged whole: the same brake in 15 frames fails it
+    accel = np.zeros(15)
+    accel[8:13] = -8.0
+    v = 20.0 + np.cumsum(accel) * DT
+    assert comfort(np.cumsum(v) * DT, np.zeros(15), np.zeros(15), dt=DT) == 0.0
 
 
 def test_comfort_needs_a_savgol_window_of_frames():
     assert math.isnan(comfort(*_drive(ComfortLimits().savgol_window - 1, 10.0)))
     assert comfort(*_drive(ComfortLimits().savgol_window, 10.0)) == 100.0
+    with pytest.raises(ValueError, match="Savitzky-Golay window"):  # every chunk is smoothed on its own
+        comfort(*_drive(100, 10.0), chunk=ComfortLimits().savgol_window - 1)
 
 
 # --- bootstrap ------------------------------------------------------------------------------------------

@@ -259,9 +259,10 @@ def comfort(
     """Bench2Drive comfort: percentage of ``chunk``-frame chunks in which every frame is comfortable.
 
     x, y: (T,) ego position, metres, world frame; yaw: (T,) heading, radians (unwrapped here);
-    dt: frame period, seconds; chunk: frames per chunk (Bench2Drive: 20; the last chunk may be
-    shorter so that every frame is judged). Returns a percentage in [0, 100], or nan
-    when T is shorter than the Savitzky-Golay window (7 frames).
+    dt: frame period, seconds; chunk: frames per chunk (Bench2Drive: 20). As Bench2Drive's
+    ``seg_compute_comfort_metric``: each chunk is smoothed and judged on its own, a shorter last chunk
+    is not judged, and a route of at most one chunk is judged whole. Returns a percentage in [0, 100],
+    or nan when T is shorter than the Savitzky-Golay window (7 frames).
 
     Signals (Savitzky-Golay, window 7, order 2, ``delta=dt``):
     velocity and acceleration are the 1st/2nd derivative of the position, projected on the heading
@@ -276,8 +277,8 @@ def comfort(
     if x.ndim != 1 or x.shape != y.shape or x.shape != yaw.shape:
         raise ValueError(f"x, y, yaw must all be (T,); got {x.shape}, {y.shape}, {yaw.shape}")
     chunk = int(chunk)
-    if chunk < 1:
-        raise ValueError(f"chunk must be >= 1 frame, got {chunk}")
+    if chunk < limits.savgol_window:  # each chunk is smoothed on its own
+        raise ValueError(f"chunk must be at least the Savitzky-Golay window ({limits.savgol_window} frames), got {chunk}")
     n_frames = x.shape[0]
     if n_frames < limits.savgol_window:
         return float("nan")
@@ -286,16 +287,18 @@ def comfort(
     # (for the scores) while only route scoring in the workers needs the filter
     from scipy.signal import savgol_filter
 
-    def sg(signal: np.ndarray, deriv: int) -> np.ndarray:
+    def sg(signal: np.ndarray, deriv: int) -> np.ndarray:  # along each chunk (the last axis)
         return savgol_filter(
-            signal, limits.savgol_window, limits.savgol_polyorder, deriv=deriv, delta=dt, mode="interp"
+            signal, limits.savgol_window, limits.savgol_polyorder, deriv=deriv, delta=dt, mode="interp", axis=-1
         )
 
+    # 0. the chunks (K, size), the frames of a shorter last one left out
+    size = n_frames if n_frames <= chunk else chunk
+    k = n_frames // size
+    cx, cy, heading = (a[: k * size].reshape(k, size) for a in (x, y, np.unwrap(yaw)))
     # 1. world-frame acceleration from the positions
-    xy = np.stack([x, y])  # (2, T)
-    accel = sg(xy, deriv=2)  # (2, T) m/s²
+    accel = sg(np.stack([cx, cy]), deriv=2)  # (2, K, size) m/s²
     # 2. heading frame: longitudinal along the yaw, lateral to its left
-    heading = np.unwrap(yaw)
     cos, sin = np.cos(heading), np.sin(heading)
     lon_accel = accel[0] * cos + accel[1] * sin
     lat_accel = -accel[0] * sin + accel[1] * cos
@@ -317,9 +320,7 @@ def comfort(
         & (np.abs(yaw_rate) < lim.max_abs_yaw_rate_radps)
     )
     # 5. a chunk passes when all its frames do
-    starts = np.arange(0, n_frames, chunk)
-    chunk_ok = np.logical_and.reduceat(ok, starts)
-    return float(np.mean(chunk_ok) * 100.0)
+    return float(np.mean(ok.all(axis=1)) * 100.0)
 
 
 # ------------------------------------------------------------------------------------------------------
