@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
+from rogctl.core.sim.actors import ActorKind, StaticObject
 from rogctl.core.sim.fov import in_fov
 from rogctl.core.sim.infractions import CollisionDeduplicator, InfractionRules
 from rogctl.core.sim.networks import straight_road
 from rogctl.core.sim.route import RouteLeg
-from rogctl.core.sim.scenarios import SCENARIO_TYPES, VARIANTS, SceneBuilder, build_scenario
+from rogctl.core.sim.scenarios import SCENARIO_TYPES, VARIANTS, SceneBuilder, Variant, build_scenario, obstacle_in_lane
 from rogctl.core.sim.traffic_lights import SignalController, SignalTiming, TrafficLight
 from rogctl.core.sim.world import SceneMeta
 
@@ -70,6 +71,27 @@ def test_crash_into_stopped_vehicle_is_one_collision_event():
     assert [e.type for e in events] == ["collision_vehicle"]
     assert events[0].actor_id == stopped.actor_id
     assert not world.done
+
+
+@pytest.mark.parametrize(("parked_vehicle", "expected"), [(True, "collision_vehicle"), (False, "collision_static")])
+def test_hitting_a_parked_vehicle_is_a_vehicle_collision_a_box_a_static_one(parked_vehicle, expected):
+    """LB2's parked obstacles are vehicles: hitting one costs the vehicle factor (0.60), a construction
+    box or a wall the static one (0.65)."""
+    b = _straight_scene()
+    obj = b.static(("a", "b", 0), 90.0, 0.0, 4.6, 2.0, label="obstacle", parked_vehicle=parked_vehicle)
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 350.0)], 10.0, SceneMeta("test", "base", 0, "-"))
+    for _ in range(80):
+        world.step(np.array([0.6, 0.0, 0.0]))
+    events = [e for e in world.events if e.type.startswith("collision")]
+    assert [(e.type, e.actor_id) for e in events] == [(expected, obj.actor_id)]
+    assert world.actors().kind[world.actors().ids == obj.actor_id].tolist() == [ActorKind.STATIC]  # planning sees an obstacle
+
+
+def test_the_scenarios_park_vehicles_and_not_boxes_or_walls():
+    for obstacle, parked in (("car", True), ("large", True), ("box", False), ("wall", False)):
+        world = obstacle_in_lane(0, Variant(obstacle=obstacle), SceneMeta("test", "base", 0, "-"))
+        statics = [o for o in world.road.objects if isinstance(o, StaticObject)]
+        assert statics and all(o.parked_vehicle == parked for o in statics), obstacle
 
 
 def test_contact_below_min_speed_is_ignored():

@@ -188,15 +188,19 @@ class NpcVehicle(IDMVehicle):
 
 
 class StaticObject(Obstacle):
-    """A parked vehicle, a construction box or a wall: never moves."""
+    """A parked vehicle, a construction box or a wall: never moves.
+
+    ``parked_vehicle``: a contact with it is a vehicle collision, as in the leaderboard (LB2's parked
+    obstacles are vehicles); to everything else it is a static object like the others."""
 
     kind = ActorKind.STATIC
 
-    def __init__(self, road, position, heading=0.0, length=4.5, width=2.0, actor_id: int = -1, label: str = "obstacle"):
+    def __init__(self, road, position, heading=0.0, length=4.5, width=2.0, actor_id: int = -1, label: str = "obstacle", parked_vehicle: bool = False):
         self.LENGTH, self.WIDTH = length, width
         super().__init__(road, position, heading, 0.0)
         self.actor_id = actor_id
         self.label = label
+        self.parked_vehicle = parked_vehicle
 
 
 class CrossingObject(Obstacle):

@@ -113,9 +113,9 @@ class SceneBuilder:
                 return False
         return True
 
-    def static(self, lane_index, s: float, lateral: float = 0.0, length: float = 4.5, width: float = 2.0, label: str = "obstacle", heading_offset: float = 0.0) -> StaticObject:
+    def static(self, lane_index, s: float, lateral: float = 0.0, length: float = 4.5, width: float = 2.0, label: str = "obstacle", heading_offset: float = 0.0, parked_vehicle: bool = False) -> StaticObject:
         lane = self.network.get_lane(lane_index)
-        obj = StaticObject(self.road, lane.position(s, lateral), lane.heading_at(s) + heading_offset, length, width, actor_id=self._id(), label=label)
+        obj = StaticObject(self.road, lane.position(s, lateral), lane.heading_at(s) + heading_offset, length, width, actor_id=self._id(), label=label, parked_vehicle=parked_vehicle)
         self.road.objects.append(obj)
         return obj
 
@@ -251,7 +251,7 @@ def obstacle_in_lane(seed: int, variant: Variant, meta: SceneMeta, config: World
     else:
         length, width, label = {"car": (4.6, 2.0, "parked_car"), "box": (1.2, 1.2, "construction"), "large": (9.0, 2.6, "truck")}[variant.obstacle]
         lateral = 0.3 * (1 if ego_lane == 1 else -1)
-        b.static(("a", "b", ego_lane), s_obs, lateral, length, width, label=label)
+        b.static(("a", "b", ego_lane), s_obs, lateral, length, width, label=label, parked_vehicle=variant.obstacle != "box")
     b.traffic(("a", "b", other), 0.0, 600.0, spacing=(40.0, 70.0), speed=(10.0, 13.0), target_speed=12.0, lane_change=False)
     b.traffic(("a", "b", ego_lane), s_obs + 30.0, 600.0, spacing=(40.0, 60.0), speed=(10.0, 13.0), lane_change=False)
     legs = [RouteLeg(("a", "b", ego_lane), start, s_obs - 30.0), RouteLeg(("a", "b", other), s_obs - 12.0, s_obs + 12.0), RouteLeg(("a", "b", ego_lane), s_obs + 30.0, start + 260.0)]
@@ -346,7 +346,7 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
             lo = float(b.rng.uniform(2.0, 6.0))
             b.vehicle(("a", "b", side), at, 13.0, target_speed=13.0, lane_change=False, behaviour=Behaviour(cut_in_lane=("a", "b", ego_lane), cut_in_gap_m=(lo, lo + 4.0), aggressive=True))
         elif kind == "obstacle_in_lane":
-            b.static(("a", "b", ego_lane), at, 0.0, 4.6, 2.0, label="parked_car")
+            b.static(("a", "b", ego_lane), at, 0.0, 4.6, 2.0, label="parked_car", parked_vehicle=True)
             legs += [RouteLeg(("a", "b", ego_lane), s_leg, at - 35.0), RouteLeg(("a", "b", 0), at - 15.0, at + 12.0)]
             s_leg = at + 32.0
         elif kind == "crossing_object":

@@ -141,6 +141,8 @@ class World:
         self.outside_started = False  # the ego left the lanes in this very frame
         self._still_frames = 0  # frames in a row below the blocked speed (frames: a sum of 0.05 s drifts)
         self._dedup = CollisionDeduplicator(config.rules)
+        # Parked vehicles are static objects on the road but vehicles to the collision test
+        self._parked_vehicles = np.array([o.actor_id for o in road.objects if getattr(o, "parked_vehicle", False)], dtype=np.int64)
         self.progress_s, self._lateral = route.project(self.ego.position, 0.0)
         self.progress_s = max(self.progress_s, 0.0)
         # Where the ego projects on the route now: the centre of the next projection's search window.
@@ -272,7 +274,9 @@ class World:
         if len(actors):
             contact = boxes_overlap(self.ego_box[None], actors.boxes)
             if contact.any():
-                events += collision_events(self.frame, self.time_s, state[:2], state[State.SPEED], actors.ids[contact], actors.kind[contact], self._dedup)
+                ids = actors.ids[contact]
+                kinds = np.where(np.isin(ids, self._parked_vehicles), ActorKind.VEHICLE, actors.kind[contact])
+                events += collision_events(self.frame, self.time_s, state[:2], state[State.SPEED], ids, kinds, self._dedup)
         # 2. Route progress, red lights (front crosses a red stop line), deviation.
         prev_front = self.progress_s + self.ego.LENGTH / 2
         s, lateral = self.route.project(state[:2], self._route_s)
