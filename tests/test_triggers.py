@@ -40,6 +40,18 @@ def test_repeated_replan_success_two_of_four():
     assert t.update(True, 1.3, True) == "repeated_replan_success"  # 2 of the last 4
 
 
+def test_an_rttc_of_exactly_one_second_is_neither_imminent_nor_repeated():
+    """Tab. 6: Replan Success needs R-TTC < 1 s, Repeated Replan Success 1 s < R-TTC < 1.5 s. R-TTC comes
+    in 0.05 s steps, so a first collision at rollout frame 19 gives exactly 1.0 s: no trigger."""
+    from rogctl.core.ttc import rttc_from_frame
+
+    assert float(rttc_from_frame([19])[0]) == 1.0
+    t = SolvabilityTrigger()
+    assert [t.update(True, 1.0, True) for _ in range(4)] == [None] * 4
+    assert t.update(True, 1.05, True) == "repeated_replan_success"  # the successes at 1.0 s still count
+    assert t.update(True, 1.5, True) is None
+
+
 def test_repeated_replan_success_window_slides():
     t = SolvabilityTrigger()
     assert t.update(True, 1.3, True) is None

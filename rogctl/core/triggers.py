@@ -20,7 +20,7 @@ class TriggerConfig:
     """Thresholds and windows of the paper's Tab. 6 and Sec. 3.2 (frames at 20 Hz)."""
 
     imminent_rttc_s: float = 1.0  # Replan Success / Failure: R-TTC below this
-    repeated_rttc_s: float = 1.5  # Repeated Replan Success: R-TTC between imminent and this
+    repeated_rttc_s: float = 1.5  # Repeated Replan Success: R-TTC strictly between imminent and this
     repeat_window: int = 4  # ... replanning succeeded in `repeat_needed` of the last `repeat_window` frames
     repeat_needed: int = 2
     restart_frames: int = 200  # ego slower than restart_speed for all of the previous 200 frames
@@ -74,7 +74,7 @@ class SolvabilityTrigger:
             return None
         if rttc_s < c.imminent_rttc_s:
             return self.REPLAN_SUCCESS if success else self.REPLAN_FAILURE
-        if rttc_s < c.repeated_rttc_s and success and sum(self._success) >= c.repeat_needed:
+        if c.imminent_rttc_s < rttc_s < c.repeated_rttc_s and success and sum(self._success) >= c.repeat_needed:  # strict: Tab. 6
             return self.REPEATED_REPLAN_SUCCESS
         return None
 
