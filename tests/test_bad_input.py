@@ -47,6 +47,9 @@ def samples_columns(n: int, config: FeaturizerConfig = FeaturizerConfig(), nan_o
         "student_target_speed": speed + 2.0, "student_steer": np.zeros(n, np.float32),
         "ego_speed": speed, "rttc": np.full(n, np.inf, np.float32), "ttc": np.full(n, np.inf, np.float32),
         "actor_id": np.full(n, -1), "actor_visible": np.zeros(n, bool), "source": ["post"] * n,
+        "expert_throttle": np.zeros(n, np.float32), "expert_brake": np.zeros(n, np.float32),
+        "student_geo": list(labels), "student_temp": list(labels), "student_throttle": np.zeros(n, np.float32),
+        "student_brake": np.zeros(n, np.float32), "ego_x": np.arange(n, dtype=np.float64), "ego_y": np.zeros(n), "ego_yaw": np.zeros(n, np.float32),
     }
 
 
@@ -224,7 +227,7 @@ CASES = {
     "finetune/other-schema": ([*FINETUNE, "{in}/eval.parquet", "--from-scratch"], "expected 'samples'"),
     "finetune/other-version": ([*FINETUNE, "{in}/samples_v99.parquet", "--from-scratch"], "version 99 is not supported"),
     "finetune/empty": ([*FINETUNE, "{in}/empty.parquet", "--from-scratch"], "no samples to train on"),
-    "finetune/column-missing": ([*FINETUNE, "{in}/no_route_id.parquet", "--from-scratch"], "column(s) 'route_id' of schema samples/1 missing"),
+    "finetune/column-missing": ([*FINETUNE, "{in}/no_route_id.parquet", "--from-scratch"], "column(s) 'route_id' of schema samples/2 missing"),
     "filter/column-missing": ([*FILTER, "{in}/no_route_id.parquet"], "route_id"),
     "finetune/nan-features": ([*FINETUNE, "{in}/nan.parquet", "--from-scratch"], "NaN/inf features"),
     "finetune/mixed-featurizers": ([*FINETUNE, "{in}/samples.parquet", "{in}/other_featurizer.parquet", "--from-scratch"], "cannot train on both"),

@@ -31,7 +31,7 @@ def infraction_episode():
     spec = next(s for s in benchmark_routes("train", load_profile(str(TINY))) if s.scenario == "hard_brake")
     world = build_route_world(spec, WorldConfig(ego_noise=0.0))
     # the hook runs at every frame before the step: what the world looked like at that frame
-    hook = lambda w, out: {"frame": w.frame, "ego_speed": float(w.ego_state[3])}  # noqa: E731
+    hook = lambda w, out: {"frame": w.frame, "ego": w.ego_state.copy(), "ego_speed": float(w.ego_state[3]), "expert": out}  # noqa: E731
     return run_episode(world, FullThrottle(), make_driver("pdm_lite"), "infraction", "test", max_frames=300, frame_hook=hook)
 
 
@@ -45,6 +45,22 @@ def test_every_sample_records_the_ego_speed_of_its_own_frame(infraction_episode)
         assert sample["frame"] == seen["frame"]
         assert sample["ego_speed"] == seen["ego_speed"], (sample["phase"], sample["frame"])
     assert len({s["ego_speed"] for s, _ in pre}) > 1  # the student accelerates through its window
+
+
+def test_every_sample_records_both_drivers_plans_and_controls_and_the_ego_pose(infraction_episode):
+    """DESIGN §8: a frame's record has the student's and the expert's plan, controls and target speed,
+    and the ego state — of its own frame, the pre-takeover rows included."""
+    result = infraction_episode
+    student = FullThrottle().act(None)
+    for sample, seen in zip(result.samples, result.annotations):
+        expert = seen["expert"]
+        np.testing.assert_array_equal(sample["geo"], np.float32(expert.geo).ravel())
+        assert (sample["expert_throttle"], sample["expert_brake"], sample["expert_steer"]) == tuple(np.float64(expert.controls))
+        np.testing.assert_array_equal(sample["student_geo"], np.float32(student.geo).ravel())
+        np.testing.assert_array_equal(sample["student_temp"], np.float32(student.temp).ravel())
+        assert (sample["student_throttle"], sample["student_brake"], sample["student_target_speed"]) == (1.0, 0.0, 30.0)
+        assert (sample["ego_x"], sample["ego_y"], sample["ego_yaw"], sample["ego_speed"]) == tuple(seen["ego"])
+    assert {s["phase"] for s in result.samples} == {"pre", "post"}
 
 
 def test_a_solvability_takeover_records_whether_the_student_saw_its_actor():

@@ -41,6 +41,8 @@ def test_pretraining_samples_carry_expert_labels(study):
     for route in df.partition_by("route_id"):  # every 2nd frame (tiny's pretrain_every), from the start, no gaps
         assert route["frame"].to_list() == list(range(0, 2 * route.height, 2))
     assert df["geo"].list.len().unique().to_list() == [20] and df["temp"].list.len().unique().to_list() == [20]
+    assert df["student_geo"].null_count() == df.height and df["student_throttle"].is_nan().all()  # no student drove
+    assert df["ego_x"].is_finite().all() and df["ego_x"].n_unique() > 100  # the ego pose of each frame
     prov = read_provenance(study / "pretrain.parquet")
     assert prov["profile"] == "tiny" and "rogctl.featurizer" in prov
 

@@ -82,6 +82,8 @@ def _sample(route_id, frame, phase, trigger="", event_type="", event_id=-1, fram
             "controller": "expert" if phase in ("post", "pretrain") else "student", "obs": obs.tolist(), "geo": geo.tolist(),
             "temp": temp.tolist(), "expert_target_speed": 8.0, "expert_steer": 0.0, "student_target_speed": 9.0, "student_steer": 0.1,
             "ego_speed": 8.0, "rttc": rttc, "ttc": ttc, "actor_id": 1, "actor_visible": True,
+            "expert_throttle": 0.0, "expert_brake": 0.0, "student_geo": geo.tolist(), "student_temp": temp.tolist(), "student_throttle": 0.2,
+            "student_brake": 0.0, "ego_x": 2.0 * frame, "ego_y": 0.0, "ego_yaw": 0.0,
             "source": source or ("pretrain" if phase == "pretrain" else "post")}
 
 
@@ -330,7 +332,7 @@ def test_failures_table_splits_collisions_by_kind(reports):
 def test_readme_lists_each_input_with_sha256_schema_and_command(reports, study):
     readme = (reports / "README.md").read_text()
     assert sha256_file(study / "eval" / "pretrained_id.parquet") in readme
-    assert "eval_routes/1" in readme and "samples/1" in readme and "diagnose/1" in readme
+    assert "eval_routes/1" in readme and "samples/2" in readme and "diagnose/1" in readme
     assert "rogctl report --data" in readme and "synthetic" in readme
     for name in ("main.md", "ttc_shift.png", "replan_0.png", "claims.md"):
         assert name in readme

@@ -47,6 +47,9 @@ def samples_columns(n: int = 96, n_routes: int = 6, seed: int = 0, config: Featu
         "student_target_speed": np.full(n, np.nan, np.float32), "student_steer": np.full(n, np.nan, np.float32),
         "ego_speed": speed.astype(np.float32), "rttc": np.full(n, np.inf, np.float32), "ttc": np.full(n, np.inf, np.float32),
         "actor_id": np.full(n, -1), "actor_visible": np.zeros(n, bool), "source": ["pretrain"] * n,
+        "expert_throttle": np.zeros(n, np.float32), "expert_brake": np.zeros(n, np.float32), "student_geo": [None] * n,
+        "student_temp": [None] * n, "student_throttle": np.full(n, np.nan, np.float32), "student_brake": np.full(n, np.nan, np.float32),
+        "ego_x": np.arange(n, dtype=np.float64), "ego_y": np.zeros(n), "ego_yaw": np.zeros(n, np.float32),
     }
 
 

@@ -46,6 +46,11 @@ def sample_row(
     Built at that frame, since it reads the world's state then (a frame a takeover window claims
     later gets its window's fields from :func:`claimed_row`)."""
     info = expert.info
+    ego = world.ego_state
+
+    def plan(out: DriverOutput | None, name: str) -> list[float] | None:
+        return None if out is None else np.asarray(getattr(out, name), np.float32).reshape(-1).tolist()
+
     return {
         "run_id": run_id,
         "route_id": world.meta.route_id,
@@ -60,13 +65,22 @@ def sample_row(
         "frames_to_event": frames_to_event,
         "controller": controller,
         "obs": np.asarray(obs, np.float32).tolist(),
-        "geo": np.asarray(expert.geo, np.float32).reshape(-1).tolist(),
-        "temp": np.asarray(expert.temp, np.float32).reshape(-1).tolist(),
+        "geo": plan(expert, "geo"),
+        "temp": plan(expert, "temp"),
         "expert_target_speed": float(expert.target_speed),
+        "expert_throttle": float(expert.controls[0]),
+        "expert_brake": float(expert.controls[1]),
         "expert_steer": float(expert.controls[2]),
+        "student_geo": plan(student, "geo"),
+        "student_temp": plan(student, "temp"),
         "student_target_speed": NAN if student is None else float(student.target_speed),
+        "student_throttle": NAN if student is None else float(student.controls[0]),
+        "student_brake": NAN if student is None else float(student.controls[1]),
         "student_steer": NAN if student is None else float(student.controls[2]),
-        "ego_speed": float(world.ego_state[3]),
+        "ego_x": float(ego[0]),
+        "ego_y": float(ego[1]),
+        "ego_yaw": float(ego[2]),
+        "ego_speed": float(ego[3]),
         "rttc": float(info.get("rttc", np.inf)),
         "ttc": float(ttc),
         "actor_id": int(info.get("actor_id", -1)),

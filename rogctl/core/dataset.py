@@ -388,17 +388,18 @@ def read_provenance(path: os.PathLike | str) -> dict[str, Any]:
 def read_table(
     path: os.PathLike | str,
     schema_name: str,
-    versions: Iterable[int] = (1,),
+    versions: Iterable[int] | None = None,
     columns: list[str] | None = None,
 ) -> pa.Table:
-    """Read a rogctl artifact, refusing anything but schema ``schema_name`` at one of ``versions``.
+    """Read a rogctl artifact, refusing anything but schema ``schema_name`` at one of ``versions``
+    (default: the registered one's current version).
 
     Every refusal is an :class:`ArtifactError` naming the file: missing, not Parquet, no rogctl
     metadata, another schema, an unsupported version, or columns that do not match the registered
     schema of that version. ``columns`` reads a subset.
     """
     path = Path(path)
-    versions = tuple(versions)
+    versions = (get_schema(schema_name).version,) if versions is None else tuple(versions)
     metadata = _file_metadata(path, schema_name)
     name, version = _parse_tag(path, metadata, schema_name)
     if name != schema_name:
@@ -574,7 +575,7 @@ class ShardStore:
             shard = self.shard_path(route_id, table_name)
             if not self.is_done(route_id):
                 raise ArtifactError(shard, f"route '{route_id}' is not complete; rerun the stage")
-            part = read_table(shard, schema_name, versions=(schema.version,))
+            part = read_table(shard, schema_name)
             # Shards carry their own (per-route) metadata; drop it so the tables concatenate.
             parts.append(part.replace_schema_metadata(None))
         table = pa.concat_tables(parts) if parts else schema.empty()
@@ -608,7 +609,7 @@ class ShardStore:
 SAMPLES = register_schema(
     Schema(
         name="samples",
-        version=1,
+        version=2,  # 2: the student's plan and both drivers' throttle/brake, the ego pose (DESIGN §8)
         fields=pa.schema(
             [
                 ("run_id", pa.string()),
@@ -627,9 +628,18 @@ SAMPLES = register_schema(
                 ("geo", pa.list_(pa.float32())),  # expert label: 10 × (x, y), ego frame [m], row-major
                 ("temp", pa.list_(pa.float32())),  # expert label: 10 × (x, y), ego frame [m], row-major
                 ("expert_target_speed", pa.float32()),  # m/s
+                ("expert_throttle", pa.float32()),  # [0, 1]
+                ("expert_brake", pa.float32()),  # 0 | 1
                 ("expert_steer", pa.float32()),  # [-1, 1]
+                ("student_geo", pa.list_(pa.float32())),  # the student's plans as geo / temp; null when no student
+                ("student_temp", pa.list_(pa.float32())),
                 ("student_target_speed", pa.float32()),  # m/s; NaN when no student
+                ("student_throttle", pa.float32()),  # NaN when no student
+                ("student_brake", pa.float32()),  # NaN when no student
                 ("student_steer", pa.float32()),  # [-1, 1]; NaN when no student
+                ("ego_x", pa.float64()),  # world frame [m]
+                ("ego_y", pa.float64()),  # world frame [m]
+                ("ego_yaw", pa.float32()),  # rad
                 ("ego_speed", pa.float32()),  # m/s
                 ("rttc", pa.float32()),  # s; inf when no predicted overlap
                 ("ttc", pa.float32()),  # nuPlan TTC, s; inf when none
