@@ -225,7 +225,7 @@ CASES = {
     "finetune/not-parquet": ([*FINETUNE, "{in}/garbage.parquet", "--from-scratch"], "not a Parquet file"),
     "finetune/no-rogctl-metadata": ([*FINETUNE, "{in}/plain.parquet", "--from-scratch"], "no 'rogctl.schema' metadata"),
     "finetune/other-schema": ([*FINETUNE, "{in}/eval.parquet", "--from-scratch"], "expected 'samples'"),
-    "finetune/other-version": ([*FINETUNE, "{in}/samples_v99.parquet", "--from-scratch"], "version 99 is not supported"),
+    "finetune/other-version": ([*FINETUNE, "{in}/samples_v99.parquet", "--from-scratch"], "version 99 is not supported; expected version(s) 2 (another rogctl version wrote it"),
     "finetune/empty": ([*FINETUNE, "{in}/empty.parquet", "--from-scratch"], "no samples to train on"),
     "finetune/column-missing": ([*FINETUNE, "{in}/no_route_id.parquet", "--from-scratch"], "column(s) 'route_id' of schema samples/2 missing"),
     "filter/column-missing": ([*FILTER, "{in}/no_route_id.parquet"], "route_id"),

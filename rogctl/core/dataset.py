@@ -407,7 +407,8 @@ def read_table(
     if version not in versions:
         supported = ", ".join(str(v) for v in versions)
         raise ArtifactError(
-            path, f"schema '{name}' version {version} is not supported; expected version(s) {supported}"
+            path, f"schema '{name}' version {version} is not supported; expected version(s) {supported} "
+            "(another rogctl version wrote it: make it again with this one, e.g. its stage with --force)",
         )
     if columns is not None:  # a subset the file lacks: say which, as a full read does (below)
         present = set(pq.read_schema(path).names)
