@@ -64,7 +64,9 @@ def write_bench_samples(path: Path, obs: np.ndarray, geo: np.ndarray, n: int, co
         "seed": np.zeros(n, np.int64), "frame": np.arange(n, dtype=np.int32), "phase": ["pretrain"] * n, "trigger": [""] * n,
         "event_type": [""] * n, "event_id": np.full(n, -1), "frames_to_event": np.full(n, -1, np.int32), "controller": ["expert"] * n,
         "obs": list(obs[reps]), "geo": list(geo[reps]), "temp": list(0.5 * geo[reps]),
-        "expert_target_speed": f32(10.0), "expert_steer": f32(0.0), "student_target_speed": f32(np.nan), "student_steer": f32(np.nan),
+        "expert_target_speed": f32(10.0), "expert_throttle": f32(0.5), "expert_brake": f32(0.0), "expert_steer": f32(0.0),
+        "student_geo": [None] * n, "student_temp": [None] * n, "student_target_speed": f32(np.nan), "student_throttle": f32(np.nan),
+        "student_brake": f32(np.nan), "student_steer": f32(np.nan), "ego_x": np.zeros(n), "ego_y": np.zeros(n), "ego_yaw": f32(0.0),
         "ego_speed": f32(10.0), "rttc": f32(np.inf), "ttc": f32(np.inf), "actor_id": np.full(n, -1), "actor_visible": np.zeros(n, bool),
         "source": ["pretrain"] * n,
     }

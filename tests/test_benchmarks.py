@@ -33,3 +33,19 @@ def test_speedup_parts_multiply_to_the_speedup(wall_n, busy_n, slowdown, busy_1,
     product = workers * parts["route_time_1_over_n"] * parts["busy_share_n"] / parts["busy_share_1"]
     # each part is rounded to 3 decimals, off by at most 0.17 % (≥ 0.3) or 0.1 % (≥ 0.5)
     assert product == pytest.approx(wall_1 / wall_n, rel=5e-3)
+
+
+def test_the_training_benchmark_writes_samples_of_the_current_schema(tmp_path):
+    """``benchmarks/train.py`` writes its own training data: it must stay a valid ``samples`` table."""
+    import numpy as np
+
+    from rogctl.core.dataset import read_table
+    from rogctl.core.policy.featurizer import FeaturizerConfig, obs_dim
+
+    spec = importlib.util.spec_from_file_location("train_benchmark", Path(__file__).parents[1] / "benchmarks" / "train.py")
+    train = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train)
+    config = FeaturizerConfig()
+    obs, geo = np.zeros((3, obs_dim(config)), np.float32), np.ones((3, 20), np.float32)
+    table = read_table(train.write_bench_samples(tmp_path / "s.parquet", obs, geo, 7, config), "samples")
+    assert table.num_rows == 7 and table.column("geo").to_pylist()[4] == [1.0] * 20
