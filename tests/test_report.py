@@ -18,17 +18,14 @@ import pytest
 
 from rogctl.cli import main
 from rogctl.core.dataset import build_provenance, sha256_file, write_table
-from rogctl.core.driver import make_driver
-from rogctl.core.geometry import to_local
 from rogctl.core.metrics import INFRACTION_TYPES
 from rogctl.core.policy.featurizer import FeaturizerConfig, featurizer_metadata, obs_dim
 from rogctl.core.report.artifacts import DRIVERS, Artifacts, MissingArtifact, make_target
 from rogctl.core.report.claims import HOLDS, MISSING, NOT_SIGNIFICANT, REVERSED, UNDEFINED, measure_claims, verdict
-from rogctl.core.report.figures import UnknownEvent, replay_ego_path, representative_event
+from rogctl.core.report.figures import UnknownEvent, representative_event
 from rogctl.core.report.render import latex_escape
 from rogctl.core.report.tables import MAIN_DRIVERS
-from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
-from rogctl.core.sim.world import WorldConfig
+from rogctl.core.sim.benchmarks import benchmark_routes
 from rogctl.profiles import load_profile
 
 SCENARIOS = [("highway_dense", "Merging"), ("cut_in", "Emergency Brake"), ("obstacle_in_lane", "Overtaking"), ("signalized_junction", "Traffic Sign")]
@@ -205,6 +202,21 @@ def test_the_replan_figure_shows_the_actors_across_the_road(study, tmp_path, mon
     lo, hi = ax.get_ylim()
     corners = np.concatenate([patch.get_xy()[:, 1] for patch in ax.patches])
     assert corners.max() > 14.0 and lo <= corners.min() and corners.max() <= hi
+
+
+def test_the_replan_figure_draws_the_recorded_ego_path_in_the_takeover_frame(study, tmp_path, monkeypatch):
+    """The ego path is the samples' own world poses, in the ego frame at the takeover: the synthetic
+    ego drives 2 m a frame along x, so the path lies at x = 2 · (frame − takeover frame), y = 0."""
+    from rogctl.core.report import figures
+
+    drawn = []
+    monkeypatch.setattr(figures, "_save", lambda fig, out: drawn.append(fig) or out)
+    figures.draw_event(Artifacts(study), "0", tmp_path / "out")
+    (path,) = [line for line in drawn[0].axes[0].get_lines() if line.get_label() == "ego path (recorded poses)"]
+    rows = figures.event_samples(Artifacts(study), figures.resolve_event(Artifacts(study), "0"))
+    takeover = rows["frame"][int(np.argmin(np.abs(rows["frames_to_event"].to_numpy())))]
+    np.testing.assert_allclose(path.get_xdata(), 2.0 * (rows["frame"].to_numpy() - takeover), atol=1e-9)
+    np.testing.assert_allclose(path.get_ydata(), 0.0, atol=1e-9)
 
 
 def test_an_event_both_runs_have_is_named_with_its_run(tmp_path):
@@ -546,35 +558,6 @@ def test_make_commands_point_the_makefile_at_the_data_folder_and_its_profile(tmp
 # ------------------------------------------------------------------------------------------------------
 # the replanning-event geometry
 # ------------------------------------------------------------------------------------------------------
-def test_replayed_ego_path_is_the_driven_path():
-    # The PDM-Lite expert drives into a roundabout (steering, slowing down); the replay of its recorded
-    # (float32) steer and speed must retrace the world's own ego, in the first frame's ego frame.
-    spec = next(s for s in benchmark_routes("train", load_profile("quick")) if s.scenario == "roundabout")
-    world = build_route_world(spec, WorldConfig(ego_noise=0.0))
-    driver = make_driver("pdm_lite")
-    driver.reset(world)
-    states, steers = [], []
-    while not world.done and world.frame < 300:
-        out = driver.act(world)
-        states.append(world.ego_state.copy())
-        steers.append(out.controls[2])
-        world.step(out.controls)
-    states = np.array(states)
-    assert np.ptp(np.unwrap(states[:, 2])) > 0.02 and np.ptp(states[:, 3]) > 1.0  # it steers and changes speed
-    poses = replay_ego_path(np.arange(len(states)), states[:, 3].astype(np.float32), np.float32(steers))
-    driven = to_local(states[:, :2], states[0, :3])
-    np.testing.assert_allclose(poses[:, :2], driven, atol=1e-4)
-    np.testing.assert_allclose(poses[:, 2], np.unwrap(states[:, 2]) - states[0, 2], atol=1e-6)
-
-
-def test_replay_holds_the_steer_across_missing_frames():
-    # frames 0, 1, 4: the gap of 3 frames is driven with frame 1's steer (0 here) and the speed interpolated
-    poses = replay_ego_path(np.array([0, 1, 4]), np.array([10.0, 10.0, 13.0]), np.array([0.3, 0.0, 0.0]))
-    full = replay_ego_path(np.arange(5), np.array([10.0, 10.0, 11.0, 12.0, 13.0]), np.array([0.3, 0.0, 0.0, 0.0, 0.0]))
-    np.testing.assert_allclose(poses, full[[0, 1, 4]], atol=1e-12)
-    assert poses[1, 2] > 0 and poses[2, 2] == poses[1, 2]  # turned left in frame 0, straight after
-
-
 @pytest.mark.e2e
 def test_ood_class_table_is_the_harmonic_mean_of_ds_and_sr(reports, study):
     import polars as pl

@@ -238,7 +238,7 @@ def efficiency(ego_speed, background_speed, progress_m, route_length_m: float, n
     :func:`min_speed_checkpoints` with ``n`` checkpoints — the same checkpoints along the route, the
     same background (every vehicle near the ego, stopped ones too; a checkpoint without traffic
     scores 100) — averaged. Arguments as there. Returns a percentage (may exceed 100), or nan where no
-    checkpoint was reached (Bench2Drive skips such a route).
+    checkpoint was reached or every one is above the limit (Bench2Drive skips such a route).
     """
     pct, _ = min_speed_checkpoints(ego_speed, background_speed, progress_m, route_length_m, n=n)
     pct = pct[pct <= EFFICIENCY_MAX_PCT]

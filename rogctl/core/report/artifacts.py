@@ -105,7 +105,7 @@ def make_data_variable(data_dir: Path) -> str:
 #: Columns read per samples file: the report never needs the observation or label lists, except
 #: for the replanning-event figure (which adds them, see ``Artifacts.samples``).
 SAMPLE_SUMMARY_COLUMNS = ["run_id", "route_id", "event_id", "phase", "trigger", "event_type", "ttc", "source"]
-SAMPLE_EVENT_COLUMNS = ["frame", "frames_to_event", "controller", "geo", "rttc", "ego_speed", "expert_steer", "student_steer", "obs"]
+SAMPLE_EVENT_COLUMNS = ["frame", "frames_to_event", "controller", "geo", "rttc", "ego_x", "ego_y", "ego_yaw", "obs"]
 FRAME_COLUMNS = ["route_id", "ttc"]
 
 

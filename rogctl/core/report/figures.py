@@ -25,7 +25,6 @@ import numpy as np  # noqa: E402
 import polars as pl  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
-from rogctl.core.kinematics import DT_S, clamp, ego_pose_step  # noqa: E402
 from rogctl.core.report.artifacts import (  # noqa: E402
     DRIVERS,
     GROUPS,
@@ -260,32 +259,6 @@ def event_samples(art: Artifacts, ref: TakeoverRef) -> pl.DataFrame:
     return rows
 
 
-def replay_ego_path(frames: np.ndarray, speed: np.ndarray, steer: np.ndarray) -> np.ndarray:
-    """Ego poses (N, 3) [m, m, rad] of an event's frames in the ego frame of its first frame, replayed
-    through the ego's own bicycle model (:func:`~rogctl.core.kinematics.ego_pose_step`) on what was
-    applied: each frame's steer of whoever was in control and the distance its recorded speeds give
-    (``ego_speed_step``'s trapezoid, ½·(v_k + v_k+1)·dt).
-
-    samples store no world pose, and need none: on consecutive frames of a noise-free world
-    (``ego_noise = 0``, as the profiles run) this is the driven path, up to the float32 of the recorded
-    columns — except in a frame where the ego comes to a stop, which it does within the frame, so that
-    the trapezoid overstates the frame's distance by less than v·dt/2 (under 1 cm: a stop within one
-    frame starts below 0.25 m/s). Across a gap in the frames the last steer is held and the speed
-    interpolated. frames: (N,) sorted; speed: (N,) m/s; steer: (N,) ∈ [-1, 1] of the driver in control.
-    """
-    n = frames.shape[0]
-    poses = np.zeros((n, 3))
-    xy, yaw = 0j, 0.0
-    for k in range(n - 1):  # a short, sequential recurrence (≤ a few hundred frames): a loop is clearest
-        gap = int(frames[k + 1] - frames[k])
-        v = np.linspace(float(speed[k]), float(speed[k + 1]), gap + 1)
-        applied = clamp(float(steer[k]), -1.0, 1.0)  # as ego_step clips it
-        for j in range(gap):
-            xy, yaw = ego_pose_step(xy, yaw, 0.5 * (v[j] + v[j + 1]) * DT_S, applied)
-        poses[k + 1] = xy.real, xy.imag, yaw
-    return poses
-
-
 def _in_frame(points: np.ndarray, pose: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Points (..., 2) given in the frame of ``pose`` (3,), expressed in the frame of ``ref`` (3,)."""
     from rogctl.core.geometry import to_local, to_world
@@ -328,9 +301,7 @@ def draw_event(art: Artifacts, ident: str, out_dir: Path) -> Path:
     to_event = rows["frames_to_event"].to_numpy()
     geo = np.stack(rows["geo"].to_numpy()).reshape(-1, 10, 2).astype(np.float64)
     rttc = rows["rttc"].to_numpy().astype(np.float64)
-    # the steer that moved the ego at each frame: the student's on its frames, the expert's on the rest
-    steer = np.where(rows["controller"].to_numpy() == "student", rows["student_steer"].to_numpy(), rows["expert_steer"].to_numpy())
-    poses = replay_ego_path(frames, rows["ego_speed"].to_numpy(), steer)
+    poses = np.column_stack([rows["ego_x"], rows["ego_y"], rows["ego_yaw"]]).astype(np.float64)  # world frame, as recorded
     k_ref = int(np.argmin(np.abs(to_event)))  # the takeover frame (frames_to_event = 0)
     ref_pose = poses[k_ref]
 
@@ -352,7 +323,7 @@ def draw_event(art: Artifacts, ident: str, out_dir: Path) -> Path:
         ax.plot(pts[:, 0], pts[:, 1], "-", color=cmap(norm(to_event[k])), linewidth=0.9, alpha=0.8)
         ax.plot(pts[1:, 0], pts[1:, 1], ".", color=cmap(norm(to_event[k])), markersize=3)
     ego_xy = _in_frame(poses[:, :2], np.zeros(3), ref_pose)
-    ax.plot(ego_xy[:, 0], ego_xy[:, 1], "k-", linewidth=1.5, label="ego path (replayed from the recorded steer and speed)")
+    ax.plot(ego_xy[:, 0], ego_xy[:, 1], "k-", linewidth=1.5, label="ego path (recorded poses)")
     ax.add_patch(Polygon(_box_polygon(0.0, 0.0, *EGO_SIZE_M, 0.0), closed=True, facecolor="#1f77b4", alpha=0.6, label="ego at takeover"))
     # Lateral shifts of a metre or two vanish at equal aspect over a 20 m plan: stretch y (labelled),
     # over the plans, the ego and the actors the student saw (in a junction they stand across the road).

@@ -572,7 +572,7 @@ def build_abilities(art: Artifacts, seed: int) -> ReportTable:
         "Efficiency: mean ego / background speed of the 20 checkpoints along the route [%]; comfort: share "
         "of comfortable 20-frame chunks [%]; multi-ability: success rate over the routes of each ability and "
         "their unweighted mean. 95 % bootstrap CIs over routes (the mean's stratified by ability); n = routes; "
-        "n eff. = routes that reached a checkpoint, the only ones whose efficiency is defined.",
+        "n eff. = routes with an efficiency: a checkpoint reached whose percentage Bench2Drive keeps (≤ 1000 %).",
         [Tabular(columns, _grouped(list(ids), row))],
         _missing_drivers_note(art, tuple(DRIVERS), "id"),
     )
