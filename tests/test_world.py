@@ -73,6 +73,14 @@ def test_crash_into_stopped_vehicle_is_one_collision_event():
     assert not world.done
 
 
+def test_the_shifted_variants_cover_fail2drives_four_classes_as_the_paper_files_them():
+    """Tab. 11 files Wall / Fully Blocked under Behavior, an obstacle on the unusual side (Right /
+    Opposite Construction) under Robustness, other obstacle shapes under Visual-lat."""
+    classes = {name: v.ood_class for name, v in VARIANTS.items() if name != "base"}
+    assert set(classes.values()) == {"behaviour", "visual-lateral", "visual-longitudinal", "robustness"}
+    assert (classes["blocked"], classes["unusual_side"], classes["box"]) == ("behaviour", "robustness", "visual-lateral")
+
+
 @pytest.mark.parametrize(("parked_vehicle", "expected"), [(True, "collision_vehicle"), (False, "collision_static")])
 def test_hitting_a_parked_vehicle_is_a_vehicle_collision_a_box_a_static_one(parked_vehicle, expected):
     """LB2's parked obstacles are vehicles: hitting one costs the vehicle factor (0.60), a construction

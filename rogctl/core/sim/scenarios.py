@@ -40,6 +40,10 @@ class Variant:
     ood_class: str = "base"
 
 
+#: The shifted variants and their Fail2Drive classes, after the paper's per-scenario table (Tab. 11):
+#: a wall across all lanes is its "Wall" / "Fully Blocked" (Behavior: the task changes, stop instead
+#: of bypassing); an obstacle on the unusual side its "Right" / "Opposite Construction" (Robustness); a
+#: construction box instead of a car its "Construction Permutations" / "Custom Obstacles" (Visual-lat).
 VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in [
@@ -47,10 +51,10 @@ VARIANTS: dict[str, Variant] = {
         Variant("aggressive", aggressive=True, ood_class="behaviour"),
         Variant("dense", density=1.6, ood_class="robustness"),
         Variant("narrow", lane_width=3.3, ood_class="visual-lateral"),
-        Variant("unusual_side", obstacle_side=-1, ood_class="visual-lateral"),
+        Variant("unusual_side", obstacle_side=-1, ood_class="robustness"),
         Variant("large_object", obstacle="large", crossing_size=(2.0, 1.2), crossing_speed=(2.0, 3.0), ood_class="visual-longitudinal"),
-        Variant("blocked", obstacle="wall", ood_class="visual-longitudinal"),
-        Variant("box", obstacle="box", ood_class="visual-longitudinal"),
+        Variant("blocked", obstacle="wall", ood_class="behaviour"),
+        Variant("box", obstacle="box", ood_class="visual-lateral"),
     ]
 }
 
