@@ -288,6 +288,8 @@ def test_latex_tables_have_balanced_booktabs_rules(reports, name):
     unescaped = re.sub(r"\\[{}]", "", tex)  # \{ and \} are literal braces
     depth = np.cumsum([{"{": 1, "}": -1}.get(ch, 0) for ch in unescaped])
     assert depth.min() >= 0 and depth[-1] == 0, "unbalanced braces"
+    text = "\n".join(line for line in tex.splitlines() if not line.lstrip().startswith("%"))
+    assert not re.search(r"[<>]", re.sub(r"\$[^$]*\$", "", text)), "a bare < or > prints as ¡ or ¿ in text mode"
 
 
 @pytest.mark.e2e
@@ -329,6 +331,9 @@ def test_data_table_counts_phases_triggers_and_filter_rules(reports):
     assert "| Post-takeover | 160 | 70 | 70.0 |" in md
     assert "| Replan success |" not in md  # sub-rows are indented
     assert "&emsp;Replan success | 1 | 40 | 30 | 30.0 |" in md
+    # the paper's rows are all there, an event type that never happened with zeros
+    assert "&emsp;Out-of-lane infraction | 0 | 0 | 0 | 0.0 |" in md and "&emsp;Repeated replan success | 0 | 0 | 0 | 0.0 |" in md
+    assert "| Restart | 1 | 80 | 0 | 0.0 |" in md and "&emsp;Restart" not in md  # restart has no event types below it
     assert "| stuck event (mean speed < 0.5 m/s) | 80 | 40.0 |" in md
     assert "| post | 100 |" in md and "| pretrain | 33 |" in md
 

@@ -1,4 +1,4 @@
-"""Trigger logic on synthetic frame sequences (paper Tab. 6)."""
+"""Trigger logic on synthetic frame sequences (paper Tab. 7)."""
 
 import math
 
@@ -41,7 +41,7 @@ def test_repeated_replan_success_two_of_four():
 
 
 def test_an_rttc_of_exactly_one_second_is_neither_imminent_nor_repeated():
-    """Tab. 6: Replan Success needs R-TTC < 1 s, Repeated Replan Success 1 s < R-TTC < 1.5 s. R-TTC comes
+    """Tab. 7: Replan Success needs R-TTC < 1 s, Repeated Replan Success 1 s < R-TTC < 1.5 s. R-TTC comes
     in 0.05 s steps, so a first collision at rollout frame 19 gives exactly 1.0 s: no trigger."""
     from rogctl.core.ttc import rttc_from_frame
 

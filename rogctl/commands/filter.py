@@ -34,7 +34,7 @@ def filter_cmd(
         table.add_row(name, str(n))
     table.add_row("[bold]kept", f"[bold]{kept.height}")
     console.print(table)
-    comp = titled_table("kept samples by trigger and phase (paper Tab. 7)")
+    comp = titled_table("kept samples by trigger and phase (paper Tab. 8)")
     for col in ("trigger", "phase", "samples"):
         comp.add_column(col, justify="right" if col == "samples" else "left")
     for row in report.kept.iter_rows(named=True):

@@ -62,7 +62,7 @@ def unobservable_pre_collision() -> pl.Expr:
 class FilterReport:
     rows_in: int
     removed: list[tuple[str, int]]  # (rule, rows removed), in order
-    kept: pl.DataFrame  # counts by phase and trigger (paper Tab. 7)
+    kept: pl.DataFrame  # counts by phase and trigger (paper Tab. 8)
 
 
 def apply_filters(df: pl.DataFrame, thresholds: FilterThresholds = FilterThresholds(), observability: bool = True) -> tuple[pl.DataFrame, FilterReport]:

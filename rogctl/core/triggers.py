@@ -1,4 +1,4 @@
-"""The three takeover triggers of the paper's Tab. 6: infraction, solvability-aware and restart.
+"""The three takeover triggers of the paper's Tab. 7: infraction, solvability-aware and restart.
 
 Each trigger is a small state machine fed one frame at a time; ``update`` returns the outcome that
 fires this frame, or None. They know nothing of worlds or drivers, so they are tested on synthetic
@@ -17,7 +17,7 @@ INFRACTION_TRIGGER_TYPES = ("collision_vehicle", "collision_static", "collision_
 
 @dataclass(frozen=True)
 class TriggerConfig:
-    """Thresholds and windows of the paper's Tab. 6 and Sec. 3.2 (frames at 20 Hz)."""
+    """Thresholds and windows of the paper's Tab. 7 and Sec. 3.2 (frames at 20 Hz)."""
 
     imminent_rttc_s: float = 1.0  # Replan Success / Failure: R-TTC below this
     repeated_rttc_s: float = 1.5  # Repeated Replan Success: R-TTC strictly between imminent and this
@@ -74,7 +74,7 @@ class SolvabilityTrigger:
             return None
         if rttc_s < c.imminent_rttc_s:
             return self.REPLAN_SUCCESS if success else self.REPLAN_FAILURE
-        if c.imminent_rttc_s < rttc_s < c.repeated_rttc_s and success and sum(self._success) >= c.repeat_needed:  # strict: Tab. 6
+        if c.imminent_rttc_s < rttc_s < c.repeated_rttc_s and success and sum(self._success) >= c.repeat_needed:  # strict: Tab. 7
             return self.REPEATED_REPLAN_SUCCESS
         return None
 

@@ -1,6 +1,6 @@
 """Time to collision: R-TTC from rollouts and nuPlan's constant-velocity TTC (DESIGN §6).
 
-- **R-TTC** (paper Tab. 6) is the time of the first predicted overlap of an ego rollout with the actor
+- **R-TTC** (paper Tab. 7) is the time of the first predicted overlap of an ego rollout with the actor
   forecast — for the experts, the rollout of nominal braking. It comes from
   :func:`~rogctl.core.rollout.first_collision`'s frame index.
 - **nuPlan TTC** (the TTC histograms of the paper's Fig. 1) projects the ego and every actor ahead of it

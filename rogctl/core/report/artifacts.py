@@ -36,7 +36,7 @@ FULL = "rog_dagger"
 ABLATIONS = ("abl_no_expansion", "abl_no_solvability", "abl_no_fov")
 #: Every driver made by post-training the pre-trained student (compared with it, paired).
 POST_TRAINED = ("pdm_dagger", *ABLATIONS, "post_only", FULL)
-#: Driver groups of the paper's Tab. 1 / Tab. 8 (section rows).
+#: Driver groups of the paper's Tab. 1 / Tab. 10 (section rows).
 GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("Privileged", PRIVILEGED),
     ("Pre-trained only", (PRETRAINED,)),

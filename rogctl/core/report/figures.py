@@ -41,7 +41,7 @@ from rogctl.core.report.stats import column_ci  # noqa: E402
 DPI = 150
 EGO_SIZE_M = (4.9, 2.1)  # length, width (DESIGN §3)
 TTC_MAX_S = 2.0  # Fig. 1 range
-#: Solvability-aware trigger thresholds of the paper's Tab. 6 [s].
+#: Solvability-aware trigger thresholds of the paper's Tab. 7 [s].
 RTTC_REPLAN_S = 1.0
 RTTC_REPEATED_S = 1.5
 GROUP_COLOURS = {"Privileged": "#7f7f7f", "Pre-trained only": "#1f77b4", "Post-trained": "#d62728"}

@@ -130,6 +130,8 @@ _LATEX = {
     "}": r"\}",
     "~": r"\textasciitilde{}",
     "^": r"\textasciicircum{}",
+    "<": r"$<$",  # in text mode the default (OT1) font prints < and > as ¡ and ¿
+    ">": r"$>$",
     "−": "$-$",
     "–": "--",
     "Δ": r"$\Delta$",

@@ -8,9 +8,9 @@ ood                Tab. 2: OOD base and generalization DS/SR and their harmonic 
 ablation           Tab. 3: the ablations, PDM-Lite DAgger and the full method on id
 failures           Tab. 5: why the pre-trained student fails on id
 diagnose           App. D.1 (Tab. 6): PDM-Lite's pre/post-takeover plan collision rates
-data               Tab. 7: post-training data by phase and trigger, filter removals, the mix
-abilities          Tab. 8: efficiency, comfort, multi-ability success per driver on id
-ood_scenarios      Tab. 8/9 of the OOD appendix: HM(DS, SR) per OOD class, DS and SR per scenario
+data               Tab. 8: post-training data by phase and trigger, filter removals, the mix
+abilities          Tab. 10: efficiency, comfort, multi-ability success per driver on id
+ood_scenarios      Tab. 9 and 11 (Fail2Drive): HM(DS, SR) per OOD class, DS and SR per scenario
 =================  ==========================================================================
 
 Every mean comes with its 95 % bootstrap CI and the number of routes (or events) behind it; each
@@ -79,7 +79,7 @@ INFRACTION_NAMES = {
     "min_speed": "Min speed",
 }
 COLLISIONS = ("collision_vehicle", "collision_static", "collision_pedestrian")
-#: Bench2Drive's ability order (Tab. 8); abilities not listed follow alphabetically.
+#: Bench2Drive's ability order (Tab. 10); abilities not listed follow alphabetically.
 ABILITY_ORDER = ("Merging", "Overtaking", "Emergency Brake", "Give Way", "Traffic Sign")
 OOD_CLASS_ORDER = ("behaviour", "visual-lateral", "visual-longitudinal", "robustness")
 #: Ablation flags (trajectory-and-speed expansion, solvability-aware run, FoV alignment, takeover data)
@@ -102,6 +102,9 @@ EVENT_TYPE_NAMES = {
     "restart": "Restart",
 }
 TRIGGER_NAMES = {"infraction": "Infraction", "solvability": "Solvability-aware takeover", "restart": "Restart"}
+#: The rows of the paper's Tab. 8 (b): each trigger and its event types (restart has none below it),
+#: listed even where a run had none of them — a 0 says the trigger was on and never fired.
+TRIGGER_EVENT_GROUPS = {"infraction": ("collision", "red_light", "outside_lanes"), "solvability": ("replan_success", "repeated_replan_success", "replan_failure"), "restart": ()}
 
 
 def stream(*keys: object) -> int:
@@ -442,7 +445,7 @@ def build_diagnose(art: Artifacts, seed: int) -> ReportTable:
 
 
 # ------------------------------------------------------------------------------------------------------
-# Tab. 7
+# Tab. 8
 # ------------------------------------------------------------------------------------------------------
 def _event_group(event_type: pl.Expr) -> pl.Expr:
     return pl.when(event_type.str.starts_with("collision")).then(pl.lit("collision")).otherwise(event_type)
@@ -483,12 +486,10 @@ def build_data(art: Artifacts, seed: int) -> ReportTable:
     order = list(EVENT_TYPE_NAMES)
     trigger_rows: list = []
     for trig in (*TRIGGER_NAMES, *sorted({t for t, _ in keys} - set(TRIGGER_NAMES))):
-        groups = sorted({g for t, g in keys if t == trig}, key=lambda g: (order.index(g) if g in order else len(order), g))
-        if not groups:
-            continue
+        seen = {g for t, g in keys if t == trig} - {trig}  # restart's samples are its own event type
+        groups = sorted(seen | set(TRIGGER_EVENT_GROUPS.get(trig, ())), key=lambda g: (order.index(g) if g in order else len(order), g))
         rows = [(TRIGGER_NAMES.get(trig, trig), [k for k in keys if k[0] == trig])]
-        if groups != [trig]:  # restart has no event types below it
-            rows += [(f"  {EVENT_TYPE_NAMES.get(g, g)}", [(trig, g)]) for g in groups]
+        rows += [(f"  {EVENT_TYPE_NAMES.get(g, g)}", [(trig, g)]) for g in groups]
         for label, members in rows:
             count = lambda d: sum(d.get(k, 0) for k in members)  # noqa: E731
             trigger_rows.append([label, None if events is None else count(n_events), *cells(count(kept_ev), count(raw_ev))])
@@ -515,7 +516,7 @@ def build_data(art: Artifacts, seed: int) -> ReportTable:
                                 [[s, n, 100.0 * n / mixed.height] for s, n in sorted(by_source.items(), key=lambda kv: kv[0] != "post")], "(d) Mixed training set"))
     return ReportTable(
         "data",
-        "Composition of the post-training data (paper Tab. 7)",
+        "Composition of the post-training data (paper Tab. 8)",
         "Samples of the two DAgger collection runs (infraction, solvability; restart on in both) before "
         "('Collected') and after ('Kept', data/post.parquet) the App. D.6 filters; shares are of the kept "
         "samples and normalized within each panel. Events: takeovers in the collection runs. These are "
@@ -526,7 +527,7 @@ def build_data(art: Artifacts, seed: int) -> ReportTable:
 
 
 # ------------------------------------------------------------------------------------------------------
-# Tab. 8 (Bench2Drive appendix)
+# Tab. 10 (Bench2Drive appendix)
 # ------------------------------------------------------------------------------------------------------
 def ability_labels(routes: dict[str, pl.DataFrame]) -> list[str]:
     names = {a.strip() for df in routes.values() for label in df["ability"].to_list() for a in str(label).split("/") if a.strip()}
@@ -568,7 +569,7 @@ def build_abilities(art: Artifacts, seed: int) -> ReportTable:
                *[Column(a, group="Multi-ability SR [%]") for a in abilities], Column("Mean", group="Multi-ability SR [%]"), Column("n", "int")]
     return ReportTable(
         "abilities",
-        "Efficiency, comfort and multi-ability success on id (paper Tab. 8)",
+        "Efficiency, comfort and multi-ability success on id (paper Tab. 10)",
         "Efficiency: mean ego / background speed of the 20 checkpoints along the route [%]; comfort: share "
         "of comfortable 20-frame chunks [%]; multi-ability: success rate over the routes of each ability and "
         "their unweighted mean. 95 % bootstrap CIs over routes (the mean's stratified by ability); n = routes; "
@@ -643,7 +644,7 @@ def build_ood_scenarios(art: Artifacts, seed: int) -> ReportTable:
             scenario_columns += [Column(f"Base {metric}", group=name), Column(f"Gen. {metric}", group=name), Column(f"{metric} Rel. [%]", "signed", group=name)]
     return ReportTable(
         "ood_scenarios",
-        "OOD results per scenario class and per scenario (paper Tab. 8–9, Fail2Drive appendix)",
+        "OOD results per scenario class and per scenario (paper Tab. 9 and 11, Fail2Drive appendix)",
         "(a) harmonic mean of DS and SR on the generalization split per OOD class (the variant's class; "
         "as the paper's per-class table), the unweighted mean over classes, and the paired difference of "
         "RoG-DAgger to the pre-trained student (routes resampled jointly for both). (b) per scenario type "
