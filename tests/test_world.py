@@ -102,6 +102,47 @@ def test_the_scenarios_park_vehicles_and_not_boxes_or_walls():
         assert statics and all(o.parked_vehicle == parked for o in statics), obstacle
 
 
+def test_a_held_vehicle_enters_relative_to_the_ego_when_the_ego_reaches_its_trigger():
+    """A long route's event vehicle stays off the road until the ego's progress reaches its trigger,
+    then enters its lane at the given offset and speed relative to the ego; background vehicles
+    where it enters make room, and its behaviour's clock starts then."""
+    from rogctl.core.sim.actors import Behaviour
+
+    b = _straight_scene(lanes=2, length=600.0)
+    blocker = b.vehicle(("a", "b", 0), 200.0, 10.0, lane_change=False)  # will be where the held one enters
+    leader = b.vehicle(("a", "b", 0), 400.0, 14.0, lane_change=False, behaviour=Behaviour(brake_at_s=1.0, brake_decel=7.0))
+    b.hold(leader, release_at_m=100.0, ahead_m=25.0)
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 550.0)], 10.0, SceneMeta("test", "base", 0, "-"))
+    assert leader.actor_id not in world.actors().ids.tolist()
+    while world.progress_s < 100.0:
+        world.step(np.array([0.3, 0.0, 0.0]))
+        blocker.position[0] = world.ego.position[0] + 25.0  # keep the background car at the entry point
+        assert leader.actor_id not in world.actors().ids.tolist()
+    ego_x, ego_v = world.ego.position[0], world.ego.speed
+    world.step(np.array([0.3, 0.0, 0.0]))
+    actors = world.actors()
+    assert leader.actor_id in actors.ids.tolist() and blocker.actor_id not in actors.ids.tolist()
+    assert leader.position[0] == pytest.approx(ego_x + 25.0, abs=1.0) and leader.speed == pytest.approx(ego_v, abs=0.5)
+    for _ in range(40):  # it brakes 1 s after it entered (its own clock), not 1 s after the start
+        world.step(np.array([0.3, 0.0, 0.0]))
+    assert leader.speed < ego_v - 3.0
+
+
+def test_a_long_routes_hard_brake_and_cut_in_vehicles_wait_for_the_ego():
+    """Placed at the start, they drove off before the ego caught up and never fired (an audit found
+    0 of 5 cut-ins firing); held, each enters as the ego comes within 60 m of its slot."""
+    from rogctl.core.sim.actors import NpcVehicle
+    from rogctl.core.sim.scenarios import LONG_EVENT_LEAD_M
+
+    for seed in range(6):
+        world = build_scenario("long_route", seed, events=6)
+        scripted = [v for v in world.road.vehicles if isinstance(v, NpcVehicle) and (v.behaviour.cut_in_lane or v.behaviour.brake_at_s)]
+        assert scripted == []  # none of them is on the road at the start
+        for h in world._held:
+            assert h.release_at_m > LONG_EVENT_LEAD_M and (h.vehicle.behaviour.cut_in_lane is not None or h.vehicle.behaviour.brake_at_s is not None)
+    assert sum(len(build_scenario("long_route", seed, events=6)._held) for seed in range(6)) >= 6
+
+
 def test_contact_below_min_speed_is_ignored():
     b = _straight_scene()
     b.static(("a", "b", 0), 52.5, 0.0, 2.0, 2.0)  # touching the ego's front bumper at start

@@ -44,8 +44,8 @@ class Behaviour:
     ``brake_at_s``/``brake_decel``: hard brake to a stop at that sim time, held ``brake_hold_s``.
     ``cut_in_lane``: the lane to force a lane change into once the ego is ``cut_in_gap_m`` behind.
     ``aggressive``: shorter time headway and gap (the OOD "aggressive drivers").
-    ``brake_trigger_m``: instead of a fixed time, brake when the ego comes within this distance
-    (chained events on long routes).
+    Times are the vehicle's own (:attr:`NpcVehicle.sim_time_s`): from its start on the road, which for
+    a :class:`HeldVehicle` is its release.
     """
 
     brake_at_s: float | None = None
@@ -54,7 +54,6 @@ class Behaviour:
     cut_in_lane: tuple | None = None
     cut_in_gap_m: tuple[float, float] = (4.0, 12.0)  # ego rear → npc rear gap window [m]
     aggressive: bool = False
-    brake_trigger_m: float | None = None  # start the hard brake once the ego is this close behind [m]
     # Runtime bookkeeping
     stopped_since_s: float | None = field(default=None, repr=False)
     cut_in_done: bool = field(default=False, repr=False)
@@ -185,6 +184,21 @@ class NpcVehicle(IDMVehicle):
             self.crashed = True
             self.impact = None
         self.on_state_update()
+
+
+@dataclass
+class HeldVehicle:
+    """A scripted vehicle kept off the road until the ego's route progress reaches ``release_at_m``
+    [m]; it then enters its own lane ``ahead_m`` [m] ahead of the ego (negative: behind) at the ego's
+    speed + ``speed_offset`` [m/s], cruising at the ego's speed + ``target_offset``, as CARLA's route
+    scenarios spawn their actors when the ego reaches the scenario's trigger point. (Placed at the
+    start, an event of a long route far ahead drives off before the ego ever catches up with it.)"""
+
+    vehicle: "NpcVehicle"
+    release_at_m: float
+    ahead_m: float
+    speed_offset: float = 0.0
+    target_offset: float = 0.0
 
 
 class StaticObject(Obstacle):

@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from rogctl.core.sim import networks
-from rogctl.core.sim.actors import Behaviour, CrossingObject, NpcVehicle, StaticObject
+from rogctl.core.sim.actors import Behaviour, CrossingObject, HeldVehicle, NpcVehicle, StaticObject
 from rogctl.core.sim.road import FastRoad
 from rogctl.core.sim.route import RouteLeg, build_route
 from rogctl.core.sim.traffic_lights import SignalController, SignalTiming, TrafficLight
@@ -70,6 +70,7 @@ class SceneBuilder:
         self.seed = seed
         self.road = FastRoad(network, np.random.RandomState(int(self.rng.integers(2**31))), npc_collisions=npc_collisions, connected_lanes=connected_lanes)
         self.signals: list[SignalController] = []
+        self.held: list[HeldVehicle] = []  # scripted vehicles that enter later (hold)
         self._next_id = 1
 
     def _id(self) -> int:
@@ -128,10 +129,18 @@ class SceneBuilder:
         self.road.objects.append(obj)
         return obj
 
+    def hold(self, vehicle: NpcVehicle, release_at_m: float, ahead_m: float, speed_offset: float = 0.0, target_offset: float = 0.0) -> HeldVehicle:
+        """Take ``vehicle`` off the road until the ego's route progress reaches ``release_at_m``
+        (:class:`HeldVehicle`)."""
+        self.road.vehicles.remove(vehicle)
+        held = HeldVehicle(vehicle, release_at_m, ahead_m, speed_offset, target_offset)
+        self.held.append(held)
+        return held
+
     def build(self, legs: list[RouteLeg], ego_speed: float, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
         route = build_route(self.network, legs, self.junction_lanes)
         ego_state = np.array([route.points[0, 0], route.points[0, 1], route.heading[0], ego_speed])
-        return World(self.road, route, ego_state, meta, self.signals, self.junction_lanes, config, seed=int(self.rng.integers(2**31)))
+        return World(self.road, route, ego_state, meta, self.signals, self.junction_lanes, config, seed=int(self.rng.integers(2**31)), held=self.held)
 
 
 # ------------------------------------------------------------------------------------------ scenarios
@@ -326,6 +335,9 @@ def roundabout(seed: int, variant: Variant, meta: SceneMeta, config: WorldConfig
 
 
 LONG_EVENTS = ("hard_brake", "cut_in", "obstacle_in_lane", "crossing_object", "signal", "slow_traffic")
+#: A long route's hard-brake and cut-in vehicles enter when the ego is this far before their slot [m]
+#: (:class:`~rogctl.core.sim.actors.HeldVehicle`).
+LONG_EVENT_LEAD_M = 60.0
 
 
 def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, spacing_m: float = 420.0, config: WorldConfig = WorldConfig()) -> World:
@@ -344,11 +356,16 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
     for k, kind in enumerate(kinds):
         at = start + 200.0 + k * spacing_m
         if kind == "hard_brake":
-            b.vehicle(("a", "b", ego_lane), at, 14.0, target_speed=14.0, lane_change=False, behaviour=Behaviour(brake_trigger_m=float(b.rng.uniform(18.0, 26.0)), brake_decel=float(b.rng.uniform(6.0, 8.0)), brake_hold_s=3.0))
+            # as the id scenario: a leader 18–28 m ahead at the ego's speed brakes hard a few seconds later
+            gap, brake_after = float(b.rng.uniform(18.0, 28.0)), float(b.rng.uniform(2.0, 4.0))
+            leader = b.vehicle(("a", "b", ego_lane), at, 14.0, lane_change=False, behaviour=Behaviour(brake_at_s=brake_after, brake_decel=float(b.rng.uniform(6.0, 8.0)), brake_hold_s=3.0))
+            b.hold(leader, at - start - LONG_EVENT_LEAD_M, ahead_m=gap)
         elif kind == "cut_in":
             side = 0 if b.rng.random() < 0.5 else 2
             lo = float(b.rng.uniform(2.0, 6.0))
-            b.vehicle(("a", "b", side), at, 13.0, target_speed=13.0, lane_change=False, behaviour=Behaviour(cut_in_lane=("a", "b", ego_lane), cut_in_gap_m=(lo, lo + 4.0), aggressive=True))
+            # as the id scenario: from 8 m behind in the next lane, 4 m/s faster, it overtakes and cuts in
+            cutter = b.vehicle(("a", "b", side), at, 13.0, lane_change=False, behaviour=Behaviour(cut_in_lane=("a", "b", ego_lane), cut_in_gap_m=(lo, lo + 4.0), aggressive=True))
+            b.hold(cutter, at - start - LONG_EVENT_LEAD_M, ahead_m=-8.0, speed_offset=4.0, target_offset=2.0)
         elif kind == "obstacle_in_lane":
             b.static(("a", "b", ego_lane), at, 0.0, 4.6, 2.0, label="parked_car", parked_vehicle=True)
             legs += [RouteLeg(("a", "b", ego_lane), s_leg, at - 35.0), RouteLeg(("a", "b", 0), at - 15.0, at + 12.0)]

@@ -9,6 +9,7 @@ pandas observations.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,7 +17,7 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from rogctl.core.geometry import boxes_overlap, make_boxes, to_local
 from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, ego_step
-from rogctl.core.sim.actors import ActorArrays, ActorKind, CrossingObject, NpcVehicle
+from rogctl.core.sim.actors import ActorArrays, ActorKind, CrossingObject, HeldVehicle, NpcVehicle
 from rogctl.core.sim.infractions import (
     CollisionDeduplicator,
     InfractionEvent,
@@ -105,6 +106,11 @@ class FrameLog:
         }
 
 
+#: Background vehicles this close [m] (centre to centre, along the lane) to where a held vehicle enters
+#: leave the road to make room for it.
+HELD_CLEARANCE_M = 12.0
+
+
 class World:
     """One scene: road, traffic, ego, route, lights, infractions. Build with ``core.sim.scenarios``."""
 
@@ -118,8 +124,10 @@ class World:
         junction_lanes: set = frozenset(),
         config: WorldConfig = WorldConfig(),
         seed: int = 0,
+        held: Sequence[HeldVehicle] = (),
     ):
         self.road = road
+        self._held = sorted(held, key=lambda h: h.release_at_m)  # off the road until the ego reaches them
         self.route = route
         self.meta = meta
         self.config = config
@@ -210,6 +218,7 @@ class World:
             noise = self.rng.normal(0.0, self.config.ego_noise, 2)
             controls = controls + np.array([noise[0], 0.0, noise[1]])
         prev_xy = self.ego.position.copy()
+        self._release_held()
         self._apply_behaviours()
         self.road.act()
         self.ego.controls = controls
@@ -248,16 +257,26 @@ class World:
             controller.update(self.time_s, self.road)
         self.road.invalidate()
 
+    def _release_held(self) -> None:
+        """Put the held scenario vehicles (:class:`HeldVehicle`) whose trigger the ego's progress has
+        reached on their lanes, relative to the ego; background vehicles where one enters make room."""
+        while self._held and self.progress_s >= self._held[0].release_at_m:
+            h = self._held.pop(0)
+            v, lane = h.vehicle, h.vehicle.lane
+            s = lane.local_coordinates(self.ego.position)[0] + h.ahead_m
+            self.road.vehicles = [o for o in self.road.vehicles if not (
+                isinstance(o, NpcVehicle) and o.lane_index == v.lane_index and abs(lane.local_coordinates(o.position)[0] - s) < HELD_CLEARANCE_M)]
+            v.position, v.heading = np.array(lane.position(s, 0.0)), float(lane.heading_at(s))
+            v.speed, v.target_speed = max(self.ego.speed + h.speed_offset, 0.0), max(self.ego.speed + h.target_offset, 0.0)
+            self.road.vehicles.append(v)
+            self.road.invalidate()
+
     def _apply_behaviours(self) -> None:
         ego_pose = self.ego_state[:3]
         for v in self.road.vehicles:
             if not isinstance(v, NpcVehicle):
                 continue
             b = v.behaviour
-            if b.brake_trigger_m is not None and b.brake_at_s is None:
-                gap = to_local(v.position[None], ego_pose)[0, 0]
-                if 0.0 < gap <= b.brake_trigger_m:
-                    b.brake_at_s = self.time_s
             if b.cut_in_lane is not None and not b.cut_in_done:
                 ahead = to_local(v.position[None], ego_pose)[0, 0] - (v.LENGTH + self.ego.LENGTH) / 2
                 lo, hi = v.behaviour.cut_in_gap_m
