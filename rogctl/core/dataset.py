@@ -596,11 +596,10 @@ class ShardStore:
         It is first renamed aside (atomic), so that a process killed while deleting leaves either the
         whole directory or none of it: never a half-deleted one that a rerun would take for a run's
         shards (``FILE.parts.removing/`` is never read, and goes at the next removal)."""
+        if self._removing_dir.exists():  # an earlier removal's, interrupted
+            shutil.rmtree(self._removing_dir)
         if self.parts_dir.exists():
-            if self._removing_dir.exists():
-                shutil.rmtree(self._removing_dir)
             os.replace(self.parts_dir, self._removing_dir)
-        if self._removing_dir.exists():
             shutil.rmtree(self._removing_dir)
 
 

@@ -17,7 +17,7 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from rogctl.core.geometry import boxes_overlap, make_boxes, to_local
 from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, ego_step
-from rogctl.core.sim.actors import ActorArrays, ActorKind, CrossingObject, HeldVehicle, NpcVehicle
+from rogctl.core.sim.actors import ActorArrays, ActorKind, CrossingObject, HeldVehicle, NpcVehicle, StaticObject
 from rogctl.core.sim.infractions import (
     CollisionDeduplicator,
     InfractionEvent,
@@ -150,7 +150,7 @@ class World:
         self._still_frames = 0  # frames in a row below the blocked speed (frames: a sum of 0.05 s drifts)
         self._dedup = CollisionDeduplicator(config.rules)
         # Parked vehicles are static objects on the road but vehicles to the collision test
-        self._parked_vehicles = np.array([o.actor_id for o in road.objects if getattr(o, "parked_vehicle", False)], dtype=np.int64)
+        self._parked_vehicles = np.array([o.actor_id for o in road.objects if isinstance(o, StaticObject) and o.parked_vehicle], dtype=np.int64)
         self.progress_s, self._lateral = route.project(self.ego.position, 0.0)
         self.progress_s = max(self.progress_s, 0.0)
         # Where the ego projects on the route now: the centre of the next projection's search window.
