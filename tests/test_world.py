@@ -231,6 +231,26 @@ def test_stopping_at_red_is_no_infraction_and_npcs_queue():
     assert npc.speed < 0.5 and npc.position[0] < 150.0  # IDM stopped at the red stop line
 
 
+def test_a_car_drawn_just_before_a_red_stop_line_starts_slow_enough_to_stop_there():
+    """The barrier stands from the first frame: a car 8 m before it at 11 m/s could not stop (IDM brakes
+    at most 6 m/s²) and ran the red across the cross traffic's green. It starts at the speed that stops
+    1 m short at 4 m/s²; a car with room, or before a green light, keeps its speed."""
+    b = _straight_scene()
+    red = TrafficLight(1, ("a", "b", 1), 150.0, 0, b.network.get_lane(("a", "b", 1)).position(150.0, 0.0), 0.0)
+    green = TrafficLight(2, ("a", "b", 0), 150.0, 0, b.network.get_lane(("a", "b", 0)).position(150.0, 0.0), 0.0)
+    b.signals.append(SignalController([red], SignalTiming(green_s=0.0, amber_s=0.0, all_red_s=100.0)))
+    b.signals.append(SignalController([green], SignalTiming(green_s=100.0, amber_s=0.0, all_red_s=0.0)))
+    close = b.vehicle(("a", "b", 1), 150.0 - 2.5 - 8.0, 11.0, lane_change=False)  # its front 8 m before the line
+    roomy = b.vehicle(("a", "b", 1), 80.0, 11.0, lane_change=False)
+    at_green = b.vehicle(("a", "b", 0), 150.0 - 2.5 - 8.0, 11.0, lane_change=False)
+    world = b.build([RouteLeg(("a", "b", 0), 20.0, 350.0)], 0.0, SceneMeta("test", "base", 0, "-"))
+    assert close.speed == pytest.approx(np.sqrt(2.0 * 4.0 * 7.0)) and roomy.speed == 11.0 and at_green.speed == 11.0
+    for _ in range(100):
+        world.step(np.array([0.0, 1.0, 0.0]))
+    assert close.speed < 0.1 and close.position[0] + close.LENGTH / 2 < 150.0
+    assert at_green.position[0] > 150.0
+
+
 def test_background_traffic_speed_counts_stopped_vehicles():
     """LB2's MinimumSpeedRouteTest — the min speed's and Bench2Drive efficiency's reference — averages
     every background vehicle, stopped ones included (DESIGN §9)."""

@@ -17,7 +17,7 @@ from rogctl.core.sim import networks
 from rogctl.core.sim.actors import Behaviour, CrossingObject, HeldVehicle, NpcVehicle, StaticObject
 from rogctl.core.sim.road import FastRoad
 from rogctl.core.sim.route import RouteLeg, build_route
-from rogctl.core.sim.traffic_lights import SignalController, SignalTiming, TrafficLight
+from rogctl.core.sim.traffic_lights import Signal, SignalController, SignalTiming, TrafficLight
 from rogctl.core.sim.world import SceneMeta, World, WorldConfig
 
 
@@ -57,6 +57,11 @@ VARIANTS: dict[str, Variant] = {
         Variant("box", obstacle="box", ood_class="visual-lateral"),
     ]
 }
+
+
+#: The braking a spawned vehicle is assumed to manage to keep its distance [m/s²] (highway-env's IDM
+#: brakes comfortably at 5, at most at 6).
+SPAWN_DECEL_MPS2 = 4.0
 
 
 class SceneBuilder:
@@ -105,7 +110,7 @@ class SceneBuilder:
             s += float(self.rng.uniform(*spacing)) / self.variant.density
         return out
 
-    def _room_for(self, xy: np.ndarray, heading: float, speed: float, length: float = 5.0, gap_m: float = 1.0, decel: float = 4.0) -> bool:
+    def _room_for(self, xy: np.ndarray, heading: float, speed: float, length: float = 5.0, gap_m: float = 1.0, decel: float = SPAWN_DECEL_MPS2) -> bool:
         """Whether a vehicle at ``xy`` heading ``heading`` at ``speed`` keeps ``gap_m`` plus the distance
         that closes their speed difference at ``decel`` [m/s²] from every vehicle in its way (less than
         half a lane sideways): bumper to bumper, as IDM needs to brake in time."""
@@ -117,6 +122,23 @@ class SceneBuilder:
             if np.hypot(*d) < need:
                 return False
         return True
+
+    def _slow_for_lights(self, decel: float = SPAWN_DECEL_MPS2, margin_m: float = 1.0) -> None:
+        """Vehicles that start before a stop line whose light is not green at t = 0 start no faster than
+        they can stop ``margin_m`` short of it at ``decel`` [m/s²]: the light's barrier is there from the
+        first frame, and a car drawn 8 m before it at 11 m/s cannot stop (highway-env's IDM brakes at
+        most 6 m/s²) — it ran the red in the first second, across the ego's green."""
+        for controller in self.signals:
+            for light in controller.lights:
+                if controller.signal_of(light.group, 0.0) == Signal.GREEN:
+                    continue
+                lane = self.network.get_lane(light.lane_index)
+                for v in self.road.vehicles:
+                    if v.lane_index != light.lane_index:
+                        continue
+                    front = lane.local_coordinates(v.position)[0] + v.LENGTH / 2
+                    if front <= light.stop_s:
+                        v.speed = min(v.speed, float(np.sqrt(2.0 * decel * max(light.stop_s - front - margin_m, 0.0))))
 
     def static(self, lane_index, s: float, lateral: float = 0.0, length: float = 4.5, width: float = 2.0, label: str = "obstacle", heading_offset: float = 0.0, parked_vehicle: bool = False) -> StaticObject:
         lane = self.network.get_lane(lane_index)
@@ -138,6 +160,7 @@ class SceneBuilder:
         return held
 
     def build(self, legs: list[RouteLeg], ego_speed: float, meta: SceneMeta, config: WorldConfig = WorldConfig()) -> World:
+        self._slow_for_lights()
         route = build_route(self.network, legs, self.junction_lanes)
         ego_state = np.array([route.points[0, 0], route.points[0, 1], route.heading[0], ego_speed])
         return World(self.road, route, ego_state, meta, self.signals, self.junction_lanes, config, seed=int(self.rng.integers(2**31)), held=self.held)
