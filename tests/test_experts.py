@@ -93,6 +93,40 @@ def test_idm_target_speed_reads_like_its_equation():
     assert idm_target_speed(5.0, 0.0, np.array([50.0]), np.zeros(1), 4.0, 0.25, cfg)[0] == 0.0
 
 
+def test_idm_target_speed_never_exceeds_the_speed_that_stops_s0_short_at_the_cap_deceleration():
+    """PDMLiteConfig.idm_stop_decel_mps2: approaching a red light at 14 m/s on a 20 m/s road, IDM (a = 24)
+    still asks for more speed 30 m out, where stopping at the ego's full 4.95 m/s² takes 20 of the 24 m
+    left before s0; the cap v_lead + √(2·3.72·(gap − s0)) binds instead. Far away it does not."""
+    cfg, off = PDMLiteConfig(), PDMLiteConfig(idm_stop_decel_mps2=0.0)
+    s0, headway = cfg.idm_light_s0_m, cfg.idm_light_headway_s
+    gap = np.array([30.0])
+    uncapped = idm_target_speed(14.0, 20.0, gap, np.zeros(1), s0, headway, off)[0]
+    capped = idm_target_speed(14.0, 20.0, gap, np.zeros(1), s0, headway, cfg)[0]
+    assert uncapped > 14.0
+    assert capped == pytest.approx(np.sqrt(2.0 * 3.72 * (30.0 - s0))) and capped < 14.0
+    # a standing car 30 m ahead (vehicle s0 = 4 m): capped too; one driving 8 m/s: IDM brakes harder itself
+    gaps, leads = np.array([30.0, 30.0, 500.0]), np.array([0.0, 8.0, 8.0])
+    capped = idm_target_speed(14.0, 20.0, gaps, leads, 4.0, 0.25, cfg)
+    uncapped = idm_target_speed(14.0, 20.0, gaps, leads, 4.0, 0.25, off)
+    assert capped[0] == pytest.approx(np.sqrt(2.0 * 3.72 * 26.0)) and capped[0] < uncapped[0]
+    np.testing.assert_array_equal(capped[1:], uncapped[1:])
+
+
+@pytest.mark.parametrize("name", ["pdm_lite", "rog"])
+def test_the_experts_stop_at_a_red_light_on_a_fast_road(name):
+    """On a 20 m/s road, from 14 m/s, a red light 60 m ahead: uncapped, IDM held the throttle to 33 m
+    and full braking then crossed the line at 4 m/s (the long routes' signal events)."""
+    b = straight_road(limit=20.0)
+    at = START + 60.0
+    lights = [TrafficLight(200 + i, ("a", "b", i), at, 0, b.network.get_lane(("a", "b", i)).position(at, 0.0), 0.0) for i in range(2)]
+    b.signals.append(SignalController(lights, SignalTiming(green_s=30.0, amber_s=2.0, all_red_s=1.0, offset_s=33.0)))
+    world = b.build(ego_lane_route(), 14.0, META)
+    drive(world, make_expert(name), 300)
+    light, distance = world.route_light()
+    assert not any(e.type == "red_light" for e in world.events)
+    assert world.ego_state[3] < 0.1 and 0.0 < distance < 6.0
+
+
 def test_pdm_lite_follows_a_free_route_at_the_speed_limit():
     world = straight_road(limit=15.0).build(ego_lane_route(), 10.0, META)
     outs = drive(world, PDMLiteExpert(), 100)

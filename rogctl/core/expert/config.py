@@ -31,6 +31,10 @@ class PDMLiteConfig:
     # brakes only when v > 1.1·target, so a one-frame IDM target triggers braking only once IDM asks for
     # more than ≈ 1.8·v m/s²: the ego coasted into hard-braking leads and red lights. Over 0.5 s it brakes
     # from ≈ 0.18·v m/s² (about IDM's comfortable b at highway speed).
+    idm_stop_decel_mps2: float = 3.72  # ours (0: off): IDM's target never exceeds the speed from which
+    # braking at this rate (IDM's comfortable b at speed) stops s0 short of the leader / stop line. IDM with
+    # a = 24 holds the speed until ~6 m/s² are needed, more than the ego's full brake (4.95 m/s²); the
+    # §5 controller brakes at 10 % over the target, so tracking this cap asks ≈ 1.21·3.72 = 4.5 m/s².
     idm_min_gap_m: float = 0.1  # PDM-Lite's max(0.1, s) against division by zero
     idm_min_target_mps: float = 0.278  # longitudinal_linear_regression_minimum_target_speed (1 km/h)
     idm_start_mps: float = 1.0  # ours: a standing ego (< 0.1 m/s) starts only for an IDM target above this

@@ -19,6 +19,10 @@ Where this departs from PDM-Lite, and why (all switchable in :class:`PDMLiteConf
 - IDM is integrated over 0.5 s, not one frame: the §5 controller brakes only at 10 % over the target,
   so a one-frame IDM target brakes only when IDM asks for more than ~1.8·v m/s² — the ego coasted
   into hard-braking leads (hard_brake: 3/3 collisions) and red lights (red-light infractions);
+- IDM's target is capped at the speed from which braking at 3.72 m/s² stops s0 short of the leader or
+  the stop line (``idm_stop_decel_mps2``): with a = 24, IDM brakes late and then asks ~6 m/s², which
+  CARLA's cars give and our ego (4.95 m/s² at full brake) does not — from a 20 m/s road limit the
+  expert ran every red light of a test scene, and from 25 m/s it hit a parked car in its lane;
 - a standing ego does not creep towards s0 (start/stop hysteresis, ``idm_start_mps``);
 - at amber, the ego goes on when full braking cannot stop it before the line;
 - the flow speed counts moving vehicles only; actors the ego already overlaps are ignored (no contact
@@ -67,7 +71,7 @@ def idm_target_speed(
     ``s* = s0 + v·T + v·(v − v_lead) / (2√(a·b))``, ``dv/dt = a·(1 − (v/v_des)^δ − (s*/s)²)`` with the
     gap ``s = max(0.1, gap + t·v_lead − x)`` closing as the ego advances ``x``, integrated over
     ``idm_t_bound_s`` (PDM-Lite: RK45 to ``idm_t_bound``; here classical RK4, one step per frame). Clipped
-    at 0. The integration is plain arithmetic: with one leader — the usual case, and always for a red
+    at 0, and capped at :func:`stopping_speed` (``idm_stop_decel_mps2``; ours, see PDMLiteConfig). The integration is plain arithmetic: with one leader — the usual case, and always for a red
     light — it runs on Python floats, ten times cheaper than numpy calls on length-1 arrays."""
     gap_m = np.asarray(gap_m, dtype=np.float64)
     v_lead = np.asarray(v_lead, dtype=np.float64)
@@ -77,8 +81,19 @@ def idm_target_speed(
     b = config.idm_brake_fast_mps2 if v > config.idm_brake_switch_mps else config.idm_brake_slow_mps2
     args = (float(v), float(v_desired), s0_m, headway_s, a, 2.0 * float(np.sqrt(a * b)), config)
     if len(gap_m) == 1:
-        return np.array([_idm_speed_after(float(gap_m[0]), float(v_lead[0]), *args, maximum=max)])
-    return _idm_speed_after(gap_m, v_lead, *args, maximum=np.maximum)
+        speed = np.array([_idm_speed_after(float(gap_m[0]), float(v_lead[0]), *args, maximum=max)])
+    else:
+        speed = _idm_speed_after(gap_m, v_lead, *args, maximum=np.maximum)
+    if config.idm_stop_decel_mps2 > 0.0:
+        speed = np.minimum(speed, stopping_speed(gap_m, v_lead, s0_m, config.idm_stop_decel_mps2))
+    return speed
+
+
+def stopping_speed(gap_m: np.ndarray, v_lead: np.ndarray, s0_m: float, decel_mps2: float) -> np.ndarray:
+    """``(K,)`` the highest speed [m/s] from which braking at ``decel_mps2`` sheds the speed difference to a
+    leader driving ``v_lead`` before the gap closes to ``s0_m``: v_lead + √(2·b·(gap − s0)) — for a red
+    light (v_lead = 0), the speed that still stops s0 short of it (PDMLiteConfig.idm_stop_decel_mps2)."""
+    return np.maximum(v_lead, 0.0) + np.sqrt(2.0 * decel_mps2 * np.maximum(gap_m - s0_m, 0.0))
 
 
 def _idm_speed_after(gap_m, v_lead, v: float, v_desired: float, s0_m: float, headway_s: float, a: float, sqrt_ab: float, config, maximum):
