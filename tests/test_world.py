@@ -143,6 +143,34 @@ def test_a_long_routes_hard_brake_and_cut_in_vehicles_wait_for_the_ego():
     assert sum(len(build_scenario("long_route", seed, events=6)._held) for seed in range(6)) >= 6
 
 
+def test_slow_traffic_speeds_up_past_its_stretch_each_vehicle_on_its_own():
+    """A long route's slow traffic (Behaviour.resume_at_m): it drives 7 m/s, and past the end of its
+    stretch its target speed becomes 15 m/s. Before, the ego kept to that stream's flow speed for the
+    rest of the route (quick long route 200000: a route timeout at 92 % RC for PDM-Lite). Vehicles
+    made from one Behaviour each get their own copy, so one that resumes does not resume the others."""
+    from rogctl.core.sim.actors import Behaviour, NpcVehicle
+    from rogctl.core.sim.scenarios import SLOW_RESUME_MPS, SLOW_STRETCH_M
+
+    b = _straight_scene(lanes=2, length=600.0)
+    resume = Behaviour(resume_at_m=120.0, resume_speed=15.0)
+    ahead = b.vehicle(("a", "b", 0), 110.0, 7.0, target_speed=7.0, lane_change=False, behaviour=resume)
+    behind = b.vehicle(("a", "b", 1), 40.0, 7.0, target_speed=7.0, lane_change=False, behaviour=resume)
+    world = b.build([RouteLeg(("a", "b", 0), 20.0, 550.0)], 0.0, SceneMeta("test", "base", 0, "-"))
+    assert ahead.behaviour is not behind.behaviour is not resume
+    for _ in range(100):
+        world.step(np.array([0.0, 1.0, 0.0]))
+    assert ahead.target_speed == 15.0 and ahead.speed > 9.0
+    assert behind.target_speed == 7.0 and behind.speed == pytest.approx(7.0, abs=0.3) and behind.position[0] < 120.0
+    n_slow = 0
+    for seed in range(6):  # every vehicle of a long route's slow-traffic event carries its stretch's end
+        world = build_scenario("long_route", seed, events=6)
+        slow = [v for v in world.road.vehicles if isinstance(v, NpcVehicle) and v.target_speed in (7.0, 8.0)]
+        assert all(v.behaviour.resume_at_m is not None and v.behaviour.resume_speed == SLOW_RESUME_MPS for v in slow)
+        assert all(v.behaviour.resume_at_m - v.position[0] <= SLOW_STRETCH_M + 60.0 for v in slow)
+        n_slow += len(slow)
+    assert n_slow >= 10
+
+
 def test_contact_below_min_speed_is_ignored():
     b = _straight_scene()
     b.static(("a", "b", 0), 52.5, 0.0, 2.0, 2.0)  # touching the ego's front bumper at start

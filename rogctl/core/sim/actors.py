@@ -44,6 +44,8 @@ class Behaviour:
     ``brake_at_s``/``brake_decel``: hard brake to a stop at that sim time, held ``brake_hold_s``.
     ``cut_in_lane``: the lane to force a lane change into once the ego is ``cut_in_gap_m`` behind.
     ``aggressive``: shorter time headway and gap (the OOD "aggressive drivers").
+    ``resume_at_m``/``resume_speed``: past that position along its lane [m], the target speed becomes
+    ``resume_speed`` [m/s] (the end of a long route's slow-traffic stretch).
     Times are the vehicle's own (:attr:`NpcVehicle.sim_time_s`): from its start on the road, which for
     a :class:`HeldVehicle` is its release.
     """
@@ -54,9 +56,12 @@ class Behaviour:
     cut_in_lane: tuple | None = None
     cut_in_gap_m: tuple[float, float] = (4.0, 12.0)  # ego rear → npc rear gap window [m]
     aggressive: bool = False
+    resume_at_m: float | None = None
+    resume_speed: float = 0.0  # [m/s]
     # Runtime bookkeeping
     stopped_since_s: float | None = field(default=None, repr=False)
     cut_in_done: bool = field(default=False, repr=False)
+    resumed: bool = field(default=False, repr=False)
 
 
 class NpcVehicle(IDMVehicle):
@@ -87,6 +92,8 @@ class NpcVehicle(IDMVehicle):
         if not self.crashed:
             self._idm_mobil_act()
         b = self.behaviour
+        if b.resume_at_m is not None and not b.resumed and local_xy(self.lane, *self.position.tolist())[0] > b.resume_at_m:
+            self.target_speed, b.resumed = b.resume_speed, True
         if b.brake_at_s is not None and self.sim_time_s >= b.brake_at_s:
             if b.stopped_since_s is None and self.speed <= 0.05:
                 b.stopped_since_s = self.sim_time_s

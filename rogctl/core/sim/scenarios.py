@@ -84,9 +84,8 @@ class SceneBuilder:
 
     def vehicle(self, lane_index, s: float, speed: float, target_speed: float | None = None, destination: str | None = None, behaviour: Behaviour | None = None, lane_change: bool = True, length: float = 5.0) -> NpcVehicle:
         lane = self.network.get_lane(lane_index)
-        behaviour = behaviour or Behaviour()
-        if self.variant.aggressive:
-            behaviour = replace(behaviour, aggressive=True)
+        # each vehicle its own copy: a Behaviour also keeps the vehicle's script state
+        behaviour = replace(behaviour or Behaviour(), aggressive=(behaviour is not None and behaviour.aggressive) or self.variant.aggressive)
         v = NpcVehicle(self.road, lane.position(s, 0.0), lane.heading_at(s), speed, actor_id=self._id(), behaviour=behaviour, length=length, target_speed=target_speed if target_speed is not None else speed, enable_lane_change=lane_change)
         v.target_lane_index = lane_index
         v.lane_index, v.lane = lane_index, lane
@@ -361,6 +360,9 @@ LONG_EVENTS = ("hard_brake", "cut_in", "obstacle_in_lane", "crossing_object", "s
 #: A long route's hard-brake and cut-in vehicles enter when the ego is this far before their slot [m]
 #: (:class:`~rogctl.core.sim.actors.HeldVehicle`).
 LONG_EVENT_LEAD_M = 60.0
+#: A long route's slow traffic drives at 6–8 m/s until this far past the event [m], then at
+#: SLOW_RESUME_MPS (the background stream's mid speed).
+SLOW_STRETCH_M, SLOW_RESUME_MPS = 250.0, 15.0
 
 
 def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, spacing_m: float = 420.0, config: WorldConfig = WorldConfig()) -> World:
@@ -402,9 +404,12 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
             lights = [TrafficLight(200 + 10 * k + i, ("a", "b", i), at, 0, net.get_lane(("a", "b", i)).position(at, 0.0), 0.0) for i in range(3)]
             b.signals.append(SignalController(lights, SignalTiming(green_s=10.0, amber_s=2.0, all_red_s=8.0, offset_s=float(b.rng.uniform(0.0, 30.0)))))
         elif kind == "slow_traffic":
+            # a slow stretch: past at + SLOW_STRETCH_M its traffic speeds up again — the ego keeps to the
+            # flow speed, so a stream that stayed slow held it at 6 m/s to the route's end (a timeout)
+            resume = Behaviour(resume_at_m=at + SLOW_STRETCH_M, resume_speed=SLOW_RESUME_MPS)
             for lane in (0, 2):
-                b.traffic(("a", "b", lane), at - 60.0, at + 120.0, spacing=(14.0, 22.0), speed=(6.0, 8.0), target_speed=7.0, lane_change=False)
-            b.vehicle(("a", "b", ego_lane), at + 40.0, 8.0, target_speed=8.0, lane_change=False)
+                b.traffic(("a", "b", lane), at - 60.0, at + 120.0, spacing=(14.0, 22.0), speed=(6.0, 8.0), target_speed=7.0, lane_change=False, behaviour=resume)
+            b.vehicle(("a", "b", ego_lane), at + 40.0, 8.0, target_speed=8.0, lane_change=False, behaviour=resume)
     legs.append(RouteLeg(("a", "b", ego_lane), s_leg, start + 200.0 + events * spacing_m + 100.0))
     b.traffic(("a", "b", 2), 0.0, length - 100.0, spacing=(60.0, 120.0), speed=(13.0, 18.0), lane_change=False)
     return b.build(legs, 12.0, meta, config)
