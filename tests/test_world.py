@@ -128,6 +128,68 @@ def test_a_held_vehicle_enters_relative_to_the_ego_when_the_ego_reaches_its_trig
     assert leader.speed < ego_v - 3.0
 
 
+@pytest.mark.parametrize("sync", [4.0, None])
+def test_a_cut_in_vehicle_keeps_pace_above_the_limit_to_cut_in_and_gives_up_after_its_deadline(sync):
+    """A long route's cut-in (Behaviour.cut_in_sync_mps, cut_in_within_s, HeldVehicle.clear_ahead_m): the
+    ego drives the road's 20 m/s limit, the cutter enters 8 m behind it in the next lane with that lane
+    cleared 40 m ahead. Keeping 4 m/s above the ego's speed, past the lane's limit, it gets ahead and
+    cuts in. Held to the limit (no sync), it never gets ahead: it gives up after 20 s and never cuts in
+    later (one that rode beside the ego for 33 s cut in during the next event, into its braking leader)."""
+    from rogctl.core.geometry import to_local
+    from rogctl.core.sim.actors import Behaviour
+
+    b = _straight_scene(lanes=2, length=1500.0)
+    blocker = b.vehicle(("a", "b", 1), 400.0, 14.0, lane_change=False)  # put 20 m ahead of the entry below
+    behaviour = Behaviour(cut_in_lane=("a", "b", 0), cut_in_gap_m=(2.0, 6.0), aggressive=True, cut_in_within_s=20.0, cut_in_sync_mps=sync)
+    cutter = b.vehicle(("a", "b", 1), 600.0, 13.0, lane_change=False, behaviour=behaviour)
+    b.hold(cutter, release_at_m=50.0, ahead_m=-8.0, speed_offset=4.0, target_offset=2.0, clear_ahead_m=40.0)
+    world = b.build([RouteLeg(("a", "b", 0), 50.0, 1450.0)], 20.0, SceneMeta("test", "base", 0, "-"))
+    cruise = np.array([20.0 / 70.0, 0.0, 0.0])  # holds 20 m/s: 3.5·throttle = 0.05·v
+    while world.progress_s < 50.0:
+        world.step(cruise)
+        blocker.position[0] = world.ego.position[0] + 12.0
+    world.step(cruise)
+    assert blocker not in world.road.vehicles and cutter in world.road.vehicles
+    cut_at, above_limit = None, False
+    for _ in range(30 * 20):
+        world.step(cruise)
+        above_limit |= cutter.sim_time_s > 5.0 and cutter.speed > 20.5  # it enters at the ego's speed + 4
+        if cutter.behaviour.cut_in_done and cut_at is None:
+            cut_at = cutter.sim_time_s
+    if sync:
+        assert above_limit and cut_at is not None and cut_at <= 20.0 and cutter.lane_index == ("a", "b", 0) and cutter.script_over
+        return
+    assert not above_limit and cut_at is None and not cutter.syncing
+    passed = False  # now the ego slows down and the cutter passes through its gap window: too late
+    for _ in range(10 * 20):
+        world.step(np.array([0.0, 0.0, 0.0]) if world.ego.speed > 12.0 else cruise)
+        gap = to_local(cutter.position[None], world.ego_state[:3])[0, 0] - (cutter.LENGTH + world.ego.LENGTH) / 2
+        passed |= 2.0 <= gap <= 6.0
+    assert passed and not cutter.behaviour.cut_in_done and cutter.lane_index == ("a", "b", 1) and cutter.script_over
+
+
+@pytest.mark.parametrize("after", [True, False])
+def test_a_scripted_car_changes_lanes_like_traffic_once_its_script_is_over(after):
+    """Behaviour.lane_change_after: a hard-brake leader held to its lane brakes, waits out its hold and
+    drives on; the next event's parked car stands in that lane. With lane changes after its script it
+    goes round (MOBIL); without, it queued behind the parked car for good (paper long route 200001:
+    three such cars, and the ego behind them, blocked at 87.8 % RC)."""
+    from rogctl.core.sim.actors import Behaviour
+
+    b = _straight_scene(lanes=3, length=800.0)
+    b.static(("a", "b", 1), 400.0, 0.0, 4.6, 2.0, label="parked_car", parked_vehicle=True)
+    leader = b.vehicle(("a", "b", 1), 200.0, 14.0, lane_change=False, behaviour=Behaviour(brake_at_s=1.0, brake_decel=7.0, brake_hold_s=3.0, lane_change_after=after))
+    world = b.build([RouteLeg(("a", "b", 2), 20.0, 750.0)], 0.0, SceneMeta("test", "base", 0, "-"))
+    assert not leader.script_over
+    for _ in range(60 * 20):
+        world.step(np.array([0.0, 1.0, 0.0]))
+    assert leader.script_over and leader.enable_lane_change == after
+    if after:
+        assert leader.position[0] > 420.0 and leader.speed > 5.0
+    else:
+        assert leader.position[0] < 400.0 and leader.speed < 0.1 and leader.lane_index == ("a", "b", 1)
+
+
 def test_a_long_routes_hard_brake_and_cut_in_vehicles_wait_for_the_ego():
     """Placed at the start, they drove off before the ego caught up and never fired (an audit found
     0 of 5 cut-ins firing); held, each enters as the ego comes within 60 m of its slot."""
@@ -159,7 +221,7 @@ def test_slow_traffic_speeds_up_past_its_stretch_each_vehicle_on_its_own():
     assert ahead.behaviour is not behind.behaviour is not resume
     for _ in range(100):
         world.step(np.array([0.0, 1.0, 0.0]))
-    assert ahead.target_speed == 15.0 and ahead.speed > 9.0
+    assert ahead.target_speed == 15.0 and ahead.speed > 9.0 and ahead.script_over and not behind.script_over
     assert behind.target_speed == 7.0 and behind.speed == pytest.approx(7.0, abs=0.3) and behind.position[0] < 120.0
     n_slow = 0
     for seed in range(6):  # every vehicle of a long route's slow-traffic event carries its stretch's end
@@ -619,3 +681,16 @@ def test_traffic_streams_never_spawn_cars_into_each_other(scenario):
         for _ in range(40):  # 2 s, the ego standing
             world.step(np.array([0.0, 1.0, 0.0]))
         assert not [v for v in world.road.vehicles if isinstance(v, NpcVehicle) and v.crashed], seed
+
+
+@pytest.mark.parametrize("profile", ["quick", "paper"])
+def test_a_profiles_long_routes_are_at_least_ten_id_routes_long(profile):
+    """DESIGN §3: the long benchmark (Longest6's role) has routes ≥ 10× an id route; the quick profile
+    had 3 events a route, 6.7× its mean id route (233 m)."""
+    from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
+    from rogctl.profiles import load_profile
+
+    p = load_profile(profile)
+    id_m = np.mean([build_route_world(s).route.length_m for s in benchmark_routes("id", p)])
+    for spec in benchmark_routes("long", p)[:2]:
+        assert build_route_world(spec).route.length_m >= 10.0 * id_m

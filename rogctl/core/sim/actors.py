@@ -42,10 +42,16 @@ class Behaviour:
     """Scripted deviations from plain IDM/MOBIL that scenarios use.
 
     ``brake_at_s``/``brake_decel``: hard brake to a stop at that sim time, held ``brake_hold_s``.
-    ``cut_in_lane``: the lane to force a lane change into once the ego is ``cut_in_gap_m`` behind.
+    ``cut_in_lane``: the lane to force a lane change into once the ego is ``cut_in_gap_m`` behind —
+    within ``cut_in_within_s`` of its start, else it drives on without cutting in. ``cut_in_sync_mps``:
+    until then it cruises at the ego's speed + this, above the lane's limit if need be (LB2's cut-in
+    actors likewise sync their speed with the ego's).
     ``aggressive``: shorter time headway and gap (the OOD "aggressive drivers").
     ``resume_at_m``/``resume_speed``: past that position along its lane [m], the target speed becomes
     ``resume_speed`` [m/s] (the end of a long route's slow-traffic stretch).
+    ``lane_change_after``: once its script is over (:attr:`NpcVehicle.script_over`) it changes lanes as
+    MOBIL says, like background traffic: a long route's scripted car held to its lane queued behind
+    the next event's parked car for good, and the ego behind it.
     Times are the vehicle's own (:attr:`NpcVehicle.sim_time_s`): from its start on the road, which for
     a :class:`HeldVehicle` is its release.
     """
@@ -55,6 +61,9 @@ class Behaviour:
     brake_hold_s: float = 4.0  # [s]
     cut_in_lane: tuple | None = None
     cut_in_gap_m: tuple[float, float] = (4.0, 12.0)  # ego rear → npc rear gap window [m]
+    cut_in_within_s: float = float("inf")  # [s]
+    cut_in_sync_mps: float | None = None
+    lane_change_after: bool = False
     aggressive: bool = False
     resume_at_m: float | None = None
     resume_speed: float = 0.0  # [m/s]
@@ -99,6 +108,21 @@ class NpcVehicle(IDMVehicle):
                 b.stopped_since_s = self.sim_time_s
             if b.stopped_since_s is None or self.sim_time_s - b.stopped_since_s < b.brake_hold_s:
                 self.action["acceleration"] = -b.brake_decel if self.speed > 0 else 0.0
+
+    @property
+    def syncing(self) -> bool:
+        """Whether it is keeping pace with the ego for a pending cut-in (Behaviour.cut_in_sync_mps)."""
+        b = self.behaviour
+        return b.cut_in_sync_mps is not None and not b.cut_in_done and self.sim_time_s <= b.cut_in_within_s
+
+    @property
+    def script_over(self) -> bool:
+        """Whether every scripted part of its :class:`Behaviour` has played out: the hard brake held to
+        its end, the cut-in made (or called off), the slow stretch left."""
+        b = self.behaviour
+        braked = b.brake_at_s is None or (b.stopped_since_s is not None and self.sim_time_s - b.stopped_since_s >= b.brake_hold_s)
+        cut = b.cut_in_lane is None or (self.lane_index == b.cut_in_lane if b.cut_in_done else self.sim_time_s > b.cut_in_within_s)
+        return braked and cut and (b.resume_at_m is None or b.resumed)
 
     def force_lane_change(self, lane_index) -> None:
         """Start a lane change now, whatever MOBIL says (cut-ins)."""
@@ -160,7 +184,7 @@ class NpcVehicle(IDMVehicle):
         if not ego_vehicle or not isinstance(ego_vehicle, Vehicle):
             return 0
         ego_target_speed = getattr(ego_vehicle, "target_speed", 0)
-        if ego_vehicle.lane and ego_vehicle.lane.speed_limit is not None:
+        if ego_vehicle.lane and ego_vehicle.lane.speed_limit is not None and not getattr(ego_vehicle, "syncing", False):
             ego_target_speed = min(max(ego_target_speed, 0), ego_vehicle.lane.speed_limit)
         acceleration = self.COMFORT_ACC_MAX * (1 - (max(ego_vehicle.speed, 0) / abs(utils.not_zero(ego_target_speed))) ** self.DELTA)
         if front_vehicle:
@@ -199,13 +223,16 @@ class HeldVehicle:
     [m]; it then enters its own lane ``ahead_m`` [m] ahead of the ego (negative: behind) at the ego's
     speed + ``speed_offset`` [m/s], cruising at the ego's speed + ``target_offset``, as CARLA's route
     scenarios spawn their actors when the ego reaches the scenario's trigger point. (Placed at the
-    start, an event of a long route far ahead drives off before the ego ever catches up with it.)"""
+    start, an event of a long route far ahead drives off before the ego ever catches up with it.)
+    Background vehicles in its lane from ``HELD_CLEARANCE_M`` behind to ``clear_ahead_m`` ahead of where it
+    enters make room (LB2's background activity likewise leaves space for a scenario's actors)."""
 
     vehicle: "NpcVehicle"
     release_at_m: float
     ahead_m: float
     speed_offset: float = 0.0
     target_offset: float = 0.0
+    clear_ahead_m: float = 12.0
 
 
 class StaticObject(Obstacle):

@@ -18,7 +18,7 @@ from rogctl.core.sim.actors import Behaviour, CrossingObject, HeldVehicle, NpcVe
 from rogctl.core.sim.road import FastRoad
 from rogctl.core.sim.route import RouteLeg, build_route
 from rogctl.core.sim.traffic_lights import Signal, SignalController, SignalTiming, TrafficLight
-from rogctl.core.sim.world import SceneMeta, World, WorldConfig
+from rogctl.core.sim.world import HELD_CLEARANCE_M, SceneMeta, World, WorldConfig
 
 
 @dataclass(frozen=True)
@@ -150,11 +150,11 @@ class SceneBuilder:
         self.road.objects.append(obj)
         return obj
 
-    def hold(self, vehicle: NpcVehicle, release_at_m: float, ahead_m: float, speed_offset: float = 0.0, target_offset: float = 0.0) -> HeldVehicle:
+    def hold(self, vehicle: NpcVehicle, release_at_m: float, ahead_m: float, speed_offset: float = 0.0, target_offset: float = 0.0, clear_ahead_m: float = HELD_CLEARANCE_M) -> HeldVehicle:
         """Take ``vehicle`` off the road until the ego's route progress reaches ``release_at_m``
         (:class:`HeldVehicle`)."""
         self.road.vehicles.remove(vehicle)
-        held = HeldVehicle(vehicle, release_at_m, ahead_m, speed_offset, target_offset)
+        held = HeldVehicle(vehicle, release_at_m, ahead_m, speed_offset, target_offset, clear_ahead_m)
         self.held.append(held)
         return held
 
@@ -360,6 +360,9 @@ LONG_EVENTS = ("hard_brake", "cut_in", "obstacle_in_lane", "crossing_object", "s
 #: A long route's hard-brake and cut-in vehicles enter when the ego is this far before their slot [m]
 #: (:class:`~rogctl.core.sim.actors.HeldVehicle`).
 LONG_EVENT_LEAD_M = 60.0
+#: A long route's cut-in vehicle enters with its lane clear this far ahead [m] (the stretch in which it
+#: overtakes the ego), and cuts in within LONG_CUT_IN_WITHIN_S after it enters [s], or not at all.
+LONG_CUT_IN_ROOM_M, LONG_CUT_IN_WITHIN_S = 40.0, 20.0
 #: A long route's slow traffic drives at 6–8 m/s until this far past the event [m], then at
 #: SLOW_RESUME_MPS (the background stream's mid speed).
 SLOW_STRETCH_M, SLOW_RESUME_MPS = 250.0, 15.0
@@ -383,14 +386,20 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
         if kind == "hard_brake":
             # as the id scenario: a leader 18–28 m ahead at the ego's speed brakes hard a few seconds later
             gap, brake_after = float(b.rng.uniform(18.0, 28.0)), float(b.rng.uniform(2.0, 4.0))
-            leader = b.vehicle(("a", "b", ego_lane), at, 14.0, lane_change=False, behaviour=Behaviour(brake_at_s=brake_after, brake_decel=float(b.rng.uniform(6.0, 8.0)), brake_hold_s=3.0))
+            leader = b.vehicle(("a", "b", ego_lane), at, 14.0, lane_change=False, behaviour=Behaviour(brake_at_s=brake_after, brake_decel=float(b.rng.uniform(6.0, 8.0)), brake_hold_s=3.0, lane_change_after=True))
             b.hold(leader, at - start - LONG_EVENT_LEAD_M, ahead_m=gap)
         elif kind == "cut_in":
             side = 0 if b.rng.random() < 0.5 else 2
             lo = float(b.rng.uniform(2.0, 6.0))
-            # as the id scenario: from 8 m behind in the next lane, 4 m/s faster, it overtakes and cuts in
-            cutter = b.vehicle(("a", "b", side), at, 13.0, lane_change=False, behaviour=Behaviour(cut_in_lane=("a", "b", ego_lane), cut_in_gap_m=(lo, lo + 4.0), aggressive=True))
-            b.hold(cutter, at - start - LONG_EVENT_LEAD_M, ahead_m=-8.0, speed_offset=4.0, target_offset=2.0)
+            # as the id scenario: from 8 m behind in the next lane, 4 m/s faster, it overtakes and cuts in.
+            # Unlike there, the ego may drive the limit here, so the cutter keeps 4 m/s above the ego's
+            # speed, its lane clear ahead; and it cuts in within LONG_CUT_IN_WITHIN_S or not at all (held
+            # up by a car in its lane, one rode beside the ego for 33 s and cut in as the next event's
+            # leader braked — into that leader; both stood for good and blocked the route)
+            cutter = b.vehicle(("a", "b", side), at, 13.0, lane_change=False,
+                               behaviour=Behaviour(cut_in_lane=("a", "b", ego_lane), cut_in_gap_m=(lo, lo + 4.0), aggressive=True,
+                                                   cut_in_within_s=LONG_CUT_IN_WITHIN_S, cut_in_sync_mps=4.0, lane_change_after=True))  # fmt: skip
+            b.hold(cutter, at - start - LONG_EVENT_LEAD_M, ahead_m=-8.0, speed_offset=4.0, target_offset=2.0, clear_ahead_m=LONG_CUT_IN_ROOM_M)
         elif kind == "obstacle_in_lane":
             b.static(("a", "b", ego_lane), at, 0.0, 4.6, 2.0, label="parked_car", parked_vehicle=True)
             legs += [RouteLeg(("a", "b", ego_lane), s_leg, at - 35.0), RouteLeg(("a", "b", 0), at - 15.0, at + 12.0)]
@@ -406,7 +415,7 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
         elif kind == "slow_traffic":
             # a slow stretch: past at + SLOW_STRETCH_M its traffic speeds up again — the ego keeps to the
             # flow speed, so a stream that stayed slow held it at 6 m/s to the route's end (a timeout)
-            resume = Behaviour(resume_at_m=at + SLOW_STRETCH_M, resume_speed=SLOW_RESUME_MPS)
+            resume = Behaviour(resume_at_m=at + SLOW_STRETCH_M, resume_speed=SLOW_RESUME_MPS, lane_change_after=True)
             for lane in (0, 2):
                 b.traffic(("a", "b", lane), at - 60.0, at + 120.0, spacing=(14.0, 22.0), speed=(6.0, 8.0), target_speed=7.0, lane_change=False, behaviour=resume)
             b.vehicle(("a", "b", ego_lane), at + 40.0, 8.0, target_speed=8.0, lane_change=False, behaviour=resume)

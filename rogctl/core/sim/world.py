@@ -265,7 +265,7 @@ class World:
             v, lane = h.vehicle, h.vehicle.lane
             s = lane.local_coordinates(self.ego.position)[0] + h.ahead_m
             self.road.vehicles = [o for o in self.road.vehicles if not (
-                isinstance(o, NpcVehicle) and o.lane_index == v.lane_index and abs(lane.local_coordinates(o.position)[0] - s) < HELD_CLEARANCE_M)]
+                isinstance(o, NpcVehicle) and o.lane_index == v.lane_index and -HELD_CLEARANCE_M < lane.local_coordinates(o.position)[0] - s < h.clear_ahead_m)]
             v.position, v.heading = np.array(lane.position(s, 0.0)), float(lane.heading_at(s))
             v.speed, v.target_speed = max(self.ego.speed + h.speed_offset, 0.0), max(self.ego.speed + h.target_offset, 0.0)
             self.road.vehicles.append(v)
@@ -277,7 +277,11 @@ class World:
             if not isinstance(v, NpcVehicle):
                 continue
             b = v.behaviour
-            if b.cut_in_lane is not None and not b.cut_in_done:
+            if v.syncing:
+                v.target_speed = self.ego.speed + b.cut_in_sync_mps
+            if b.lane_change_after and not v.enable_lane_change and v.script_over:
+                v.enable_lane_change = True
+            if b.cut_in_lane is not None and not b.cut_in_done and v.sim_time_s <= b.cut_in_within_s:
                 ahead = to_local(v.position[None], ego_pose)[0, 0] - (v.LENGTH + self.ego.LENGTH) / 2
                 lo, hi = v.behaviour.cut_in_gap_m
                 if lo <= ahead <= hi:
