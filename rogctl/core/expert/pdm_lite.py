@@ -71,8 +71,9 @@ def idm_target_speed(
     ``s* = s0 + v·T + v·(v − v_lead) / (2√(a·b))``, ``dv/dt = a·(1 − (v/v_des)^δ − (s*/s)²)`` with the
     gap ``s = max(0.1, gap + t·v_lead − x)`` closing as the ego advances ``x``, integrated over
     ``idm_t_bound_s`` (PDM-Lite: RK45 to ``idm_t_bound``; here classical RK4, one step per frame). Clipped
-    at 0, and capped at :func:`stopping_speed` (``idm_stop_decel_mps2``; ours, see PDMLiteConfig). The integration is plain arithmetic: with one leader — the usual case, and always for a red
-    light — it runs on Python floats, ten times cheaper than numpy calls on length-1 arrays."""
+    at 0, and capped at :func:`stopping_speed` (``idm_stop_decel_mps2``; ours, see PDMLiteConfig). The
+    integration is plain arithmetic: with one leader — the usual case, and always for a red light — it
+    runs on Python floats, ten times cheaper than numpy calls on length-1 arrays."""
     gap_m = np.asarray(gap_m, dtype=np.float64)
     v_lead = np.asarray(v_lead, dtype=np.float64)
     if v_desired < 1e-3:

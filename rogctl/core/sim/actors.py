@@ -217,6 +217,11 @@ class NpcVehicle(IDMVehicle):
         self.on_state_update()
 
 
+#: Background vehicles this close [m] (centre to centre, along the lane) behind where a held vehicle
+#: enters — and, unless it asks for more room, as close ahead — leave the road to make room for it.
+HELD_CLEARANCE_M = 12.0
+
+
 @dataclass
 class HeldVehicle:
     """A scripted vehicle kept off the road until the ego's route progress reaches ``release_at_m``
@@ -232,7 +237,7 @@ class HeldVehicle:
     ahead_m: float
     speed_offset: float = 0.0
     target_offset: float = 0.0
-    clear_ahead_m: float = 12.0
+    clear_ahead_m: float = HELD_CLEARANCE_M
 
 
 class StaticObject(Obstacle):

@@ -14,11 +14,11 @@ from typing import Callable
 import numpy as np
 
 from rogctl.core.sim import networks
-from rogctl.core.sim.actors import Behaviour, CrossingObject, HeldVehicle, NpcVehicle, StaticObject
+from rogctl.core.sim.actors import HELD_CLEARANCE_M, Behaviour, CrossingObject, HeldVehicle, NpcVehicle, StaticObject
 from rogctl.core.sim.road import FastRoad
 from rogctl.core.sim.route import RouteLeg, build_route
 from rogctl.core.sim.traffic_lights import Signal, SignalController, SignalTiming, TrafficLight
-from rogctl.core.sim.world import HELD_CLEARANCE_M, SceneMeta, World, WorldConfig
+from rogctl.core.sim.world import SceneMeta, World, WorldConfig
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from rogctl.core.geometry import boxes_overlap, make_boxes, to_local
 from rogctl.core.kinematics import DT_S, EGO_PARAMS, EgoParams, State, ego_step
-from rogctl.core.sim.actors import ActorArrays, ActorKind, CrossingObject, HeldVehicle, NpcVehicle, StaticObject
+from rogctl.core.sim.actors import HELD_CLEARANCE_M, ActorArrays, ActorKind, CrossingObject, HeldVehicle, NpcVehicle, StaticObject
 from rogctl.core.sim.infractions import (
     CollisionDeduplicator,
     InfractionEvent,
@@ -106,9 +106,6 @@ class FrameLog:
         }
 
 
-#: Background vehicles this close [m] (centre to centre, along the lane) to where a held vehicle enters
-#: leave the road to make room for it.
-HELD_CLEARANCE_M = 12.0
 
 
 class World:
