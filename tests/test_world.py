@@ -140,7 +140,7 @@ def test_a_cut_in_vehicle_keeps_pace_above_the_limit_to_cut_in_and_gives_up_afte
 
     b = _straight_scene(lanes=2, length=1500.0)
     blocker = b.vehicle(("a", "b", 1), 400.0, 14.0, lane_change=False)  # put 20 m ahead of the entry below
-    behaviour = Behaviour(cut_in_lane=("a", "b", 0), cut_in_gap_m=(2.0, 6.0), aggressive=True, cut_in_within_s=20.0, cut_in_sync_mps=sync)
+    behaviour = Behaviour(cut_in_lane=("a", "b", 0), cut_in_gap_m=(2.0, 6.0), aggressive=True, cut_in_within_s=20.0, cut_in_sync_mps=sync, lane_change_after=True)
     cutter = b.vehicle(("a", "b", 1), 600.0, 13.0, lane_change=False, behaviour=behaviour)
     b.hold(cutter, release_at_m=50.0, ahead_m=-8.0, speed_offset=4.0, target_offset=2.0, clear_ahead_m=40.0)
     world = b.build([RouteLeg(("a", "b", 0), 50.0, 1450.0)], 20.0, SceneMeta("test", "base", 0, "-"))
@@ -150,16 +150,27 @@ def test_a_cut_in_vehicle_keeps_pace_above_the_limit_to_cut_in_and_gives_up_afte
         blocker.position[0] = world.ego.position[0] + 12.0
     world.step(cruise)
     assert blocker not in world.road.vehicles and cutter in world.road.vehicles
-    cut_at, above_limit = None, False
+    cut_at, over_at = None, None
     for _ in range(30 * 20):
+        if cutter.syncing:  # its target is the ego's speed + 4, and IDM heads for it past the 20 m/s limit
+            assert cutter.target_speed == world.ego.speed + sync
+            free = 3.0 * (1.0 - (cutter.speed / cutter.target_speed) ** 4)  # IDM's free-road term, a = 3
+            front = world.road.neighbour_vehicles(cutter, cutter.lane_index)[0]
+            assert front is not None or cutter.acceleration(cutter) == pytest.approx(free)
         world.step(cruise)
-        above_limit |= cutter.sim_time_s > 5.0 and cutter.speed > 20.5  # it enters at the ego's speed + 4
         if cutter.behaviour.cut_in_done and cut_at is None:
             cut_at = cutter.sim_time_s
+        if cutter.script_over and over_at is None:
+            over_at = cutter.sim_time_s
+        assert cutter.script_over == (over_at is not None)  # once over, over: it may change lanes again
     if sync:
-        assert above_limit and cut_at is not None and cut_at <= 20.0 and cutter.lane_index == ("a", "b", 0) and cutter.script_over
+        assert cut_at is not None and cut_at <= 20.0 and over_at is not None and cutter.enable_lane_change
+        cutter.force_lane_change(("a", "b", 1))  # it leaves the lane it cut into: its script stays over
+        for _ in range(5 * 20):
+            world.step(cruise)
+        assert cutter.lane_index == ("a", "b", 1) and cutter.script_over
         return
-    assert not above_limit and cut_at is None and not cutter.syncing
+    assert cut_at is None and not cutter.syncing and over_at == pytest.approx(20.0, abs=0.06)  # called off at its deadline
     passed = False  # now the ego slows down and the cutter passes through its gap window: too late
     for _ in range(10 * 20):
         world.step(np.array([0.0, 0.0, 0.0]) if world.ego.speed > 12.0 else cruise)
@@ -218,7 +229,7 @@ def test_slow_traffic_speeds_up_past_its_stretch_each_vehicle_on_its_own():
     ahead = b.vehicle(("a", "b", 0), 110.0, 7.0, target_speed=7.0, lane_change=False, behaviour=resume)
     behind = b.vehicle(("a", "b", 1), 40.0, 7.0, target_speed=7.0, lane_change=False, behaviour=resume)
     world = b.build([RouteLeg(("a", "b", 0), 20.0, 550.0)], 0.0, SceneMeta("test", "base", 0, "-"))
-    assert ahead.behaviour is not behind.behaviour is not resume
+    assert len({id(ahead.behaviour), id(behind.behaviour), id(resume)}) == 3
     for _ in range(100):
         world.step(np.array([0.0, 1.0, 0.0]))
     assert ahead.target_speed == 15.0 and ahead.speed > 9.0 and ahead.script_over and not behind.script_over
@@ -324,20 +335,25 @@ def test_stopping_at_red_is_no_infraction_and_npcs_queue():
 def test_a_car_drawn_just_before_a_red_stop_line_starts_slow_enough_to_stop_there():
     """The barrier stands from the first frame: a car 8 m before it at 11 m/s could not stop (IDM brakes
     at most 6 m/s²) and ran the red across the cross traffic's green. It starts at the speed that stops
-    1 m short at 4 m/s²; a car with room, or before a green light, keeps its speed."""
+    1 m short at 4 m/s², the car behind it at the speed that brakes to it within its gap; a car with
+    room, or before a green light, keeps its speed."""
     b = _straight_scene()
     red = TrafficLight(1, ("a", "b", 1), 150.0, 0, b.network.get_lane(("a", "b", 1)).position(150.0, 0.0), 0.0)
     green = TrafficLight(2, ("a", "b", 0), 150.0, 0, b.network.get_lane(("a", "b", 0)).position(150.0, 0.0), 0.0)
     b.signals.append(SignalController([red], SignalTiming(green_s=0.0, amber_s=0.0, all_red_s=100.0)))
     b.signals.append(SignalController([green], SignalTiming(green_s=100.0, amber_s=0.0, all_red_s=0.0)))
     close = b.vehicle(("a", "b", 1), 150.0 - 2.5 - 8.0, 11.0, lane_change=False)  # its front 8 m before the line
+    follower = b.vehicle(("a", "b", 1), 150.0 - 2.5 - 8.0 - 5.0 - 5.0, 11.0, lane_change=False)  # 5 m bumper gap
     roomy = b.vehicle(("a", "b", 1), 80.0, 11.0, lane_change=False)
     at_green = b.vehicle(("a", "b", 0), 150.0 - 2.5 - 8.0, 11.0, lane_change=False)
     world = b.build([RouteLeg(("a", "b", 0), 20.0, 350.0)], 0.0, SceneMeta("test", "base", 0, "-"))
     assert close.speed == pytest.approx(np.sqrt(2.0 * 4.0 * 7.0)) and roomy.speed == 11.0 and at_green.speed == 11.0
+    # the follower brakes to the slowed car ahead within its gap (at its own speed it ran into it)
+    assert follower.speed == pytest.approx(np.sqrt(close.speed**2 + 2.0 * 4.0 * 4.0))
     for _ in range(100):
         world.step(np.array([0.0, 1.0, 0.0]))
     assert close.speed < 0.1 and close.position[0] + close.LENGTH / 2 < 150.0
+    assert not close.crashed and not follower.crashed and follower.speed < 0.1
     assert at_green.position[0] > 150.0
 
 

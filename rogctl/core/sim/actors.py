@@ -71,6 +71,7 @@ class Behaviour:
     stopped_since_s: float | None = field(default=None, repr=False)
     cut_in_done: bool = field(default=False, repr=False)
     resumed: bool = field(default=False, repr=False)
+    over: bool = field(default=False, repr=False)  # NpcVehicle.script_over, latched
 
 
 class NpcVehicle(IDMVehicle):
@@ -118,11 +119,14 @@ class NpcVehicle(IDMVehicle):
     @property
     def script_over(self) -> bool:
         """Whether every scripted part of its :class:`Behaviour` has played out: the hard brake held to
-        its end, the cut-in made (or called off), the slow stretch left."""
+        its end, the cut-in made (in the lane it cut into) or called off, the slow stretch left. Once
+        true it stays true (``Behaviour.over``), wherever the vehicle drives afterwards."""
         b = self.behaviour
-        braked = b.brake_at_s is None or (b.stopped_since_s is not None and self.sim_time_s - b.stopped_since_s >= b.brake_hold_s)
-        cut = b.cut_in_lane is None or (self.lane_index == b.cut_in_lane if b.cut_in_done else self.sim_time_s > b.cut_in_within_s)
-        return braked and cut and (b.resume_at_m is None or b.resumed)
+        if not b.over:
+            braked = b.brake_at_s is None or (b.stopped_since_s is not None and self.sim_time_s - b.stopped_since_s >= b.brake_hold_s)
+            cut = b.cut_in_lane is None or (self.lane_index == b.cut_in_lane if b.cut_in_done else self.sim_time_s > b.cut_in_within_s)
+            b.over = braked and cut and (b.resume_at_m is None or b.resumed)
+        return b.over
 
     def force_lane_change(self, lane_index) -> None:
         """Start a lane change now, whatever MOBIL says (cut-ins)."""
@@ -226,7 +230,8 @@ HELD_CLEARANCE_M = 12.0
 class HeldVehicle:
     """A scripted vehicle kept off the road until the ego's route progress reaches ``release_at_m``
     [m]; it then enters its own lane ``ahead_m`` [m] ahead of the ego (negative: behind) at the ego's
-    speed + ``speed_offset`` [m/s], cruising at the ego's speed + ``target_offset``, as CARLA's route
+    speed + ``speed_offset`` [m/s], cruising at the ego's speed + ``target_offset`` (a cut-in that keeps
+    pace, ``Behaviour.cut_in_sync_mps``, follows the ego's speed instead), as CARLA's route
     scenarios spawn their actors when the ego reaches the scenario's trigger point. (Placed at the
     start, an event of a long route far ahead drives off before the ego ever catches up with it.)
     Background vehicles in its lane from ``HELD_CLEARANCE_M`` behind to ``clear_ahead_m`` ahead of where it

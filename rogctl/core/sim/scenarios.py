@@ -124,20 +124,23 @@ class SceneBuilder:
 
     def _slow_for_lights(self, decel: float = SPAWN_DECEL_MPS2, margin_m: float = 1.0) -> None:
         """Vehicles that start before a stop line whose light is not green at t = 0 start no faster than
-        they can stop ``margin_m`` short of it at ``decel`` [m/s²]: the light's barrier is there from the
-        first frame, and a car drawn 8 m before it at 11 m/s cannot stop (highway-env's IDM brakes at
-        most 6 m/s²) — it ran the red in the first second, across the ego's green."""
+        they can stop ``margin_m`` short of it at ``decel`` [m/s²] — and, walking back from the line, no
+        faster than they can brake to the (slowed) car ahead of them within their gap: the light's
+        barrier is there from the first frame, and a car drawn 8 m before it at 11 m/s cannot stop
+        (highway-env's IDM brakes at most 6 m/s²) — it ran the red in the first second, across the
+        ego's green; and a follower left at its speed behind a slowed car ran into it."""
         for controller in self.signals:
             for light in controller.lights:
                 if controller.signal_of(light.group, 0.0) == Signal.GREEN:
                     continue
                 lane = self.network.get_lane(light.lane_index)
-                for v in self.road.vehicles:
-                    if v.lane_index != light.lane_index:
-                        continue
-                    front = lane.local_coordinates(v.position)[0] + v.LENGTH / 2
-                    if front <= light.stop_s:
-                        v.speed = min(v.speed, float(np.sqrt(2.0 * decel * max(light.stop_s - front - margin_m, 0.0))))
+                queue = [(lane.local_coordinates(v.position)[0], v) for v in self.road.vehicles if v.lane_index == light.lane_index]
+                queue = sorted((q for q in queue if q[0] + q[1].LENGTH / 2 <= light.stop_s), key=lambda q: -q[0])  # nearest the line first
+                room_end, v_end = light.stop_s, 0.0  # where the one ahead stands (its rear) and its speed
+                for s, v in queue:
+                    room = room_end - (s + v.LENGTH / 2) - margin_m
+                    v.speed = min(v.speed, float(np.sqrt(v_end**2 + 2.0 * decel * max(room, 0.0))))
+                    room_end, v_end = s - v.LENGTH / 2, v.speed
 
     def static(self, lane_index, s: float, lateral: float = 0.0, length: float = 4.5, width: float = 2.0, label: str = "obstacle", heading_offset: float = 0.0, parked_vehicle: bool = False) -> StaticObject:
         lane = self.network.get_lane(lane_index)
@@ -399,7 +402,7 @@ def long_route(seed: int, variant: Variant, meta: SceneMeta, events: int = 6, sp
             cutter = b.vehicle(("a", "b", side), at, 13.0, lane_change=False,
                                behaviour=Behaviour(cut_in_lane=("a", "b", ego_lane), cut_in_gap_m=(lo, lo + 4.0), aggressive=True,
                                                    cut_in_within_s=LONG_CUT_IN_WITHIN_S, cut_in_sync_mps=4.0, lane_change_after=True))  # fmt: skip
-            b.hold(cutter, at - start - LONG_EVENT_LEAD_M, ahead_m=-8.0, speed_offset=4.0, target_offset=2.0, clear_ahead_m=LONG_CUT_IN_ROOM_M)
+            b.hold(cutter, at - start - LONG_EVENT_LEAD_M, ahead_m=-8.0, speed_offset=4.0, clear_ahead_m=LONG_CUT_IN_ROOM_M)
         elif kind == "obstacle_in_lane":
             b.static(("a", "b", ego_lane), at, 0.0, 4.6, 2.0, label="parked_car", parked_vehicle=True)
             legs += [RouteLeg(("a", "b", ego_lane), s_leg, at - 35.0), RouteLeg(("a", "b", 0), at - 15.0, at + 12.0)]
