@@ -32,6 +32,7 @@ Where this departs from PDM-Lite, and why (all switchable in :class:`PDMLiteConf
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,20 +82,23 @@ def idm_target_speed(
     a = config.idm_accel_mps2
     b = config.idm_brake_fast_mps2 if v > config.idm_brake_switch_mps else config.idm_brake_slow_mps2
     args = (float(v), float(v_desired), s0_m, headway_s, a, 2.0 * float(np.sqrt(a * b)), config)
+    cap = config.idm_stop_decel_mps2
     if len(gap_m) == 1:
-        speed = np.array([_idm_speed_after(float(gap_m[0]), float(v_lead[0]), *args, maximum=max)])
-    else:
-        speed = _idm_speed_after(gap_m, v_lead, *args, maximum=np.maximum)
-    if config.idm_stop_decel_mps2 > 0.0:
-        speed = np.minimum(speed, stopping_speed(gap_m, v_lead, s0_m, config.idm_stop_decel_mps2))
-    return speed
+        gap, lead = float(gap_m[0]), float(v_lead[0])
+        speed = _idm_speed_after(gap, lead, *args, maximum=max)
+        if cap > 0.0:
+            speed = min(speed, stopping_speed(gap, lead, s0_m, cap, maximum=max, sqrt=math.sqrt))
+        return np.array([speed])
+    speed = _idm_speed_after(gap_m, v_lead, *args, maximum=np.maximum)
+    return np.minimum(speed, stopping_speed(gap_m, v_lead, s0_m, cap)) if cap > 0.0 else speed
 
 
-def stopping_speed(gap_m: np.ndarray, v_lead: np.ndarray, s0_m: float, decel_mps2: float) -> np.ndarray:
-    """``(K,)`` the highest speed [m/s] from which braking at ``decel_mps2`` sheds the speed difference to a
-    leader driving ``v_lead`` before the gap closes to ``s0_m``: v_lead + √(2·b·(gap − s0)) — for a red
-    light (v_lead = 0), the speed that still stops s0 short of it (PDMLiteConfig.idm_stop_decel_mps2)."""
-    return np.maximum(v_lead, 0.0) + np.sqrt(2.0 * decel_mps2 * np.maximum(gap_m - s0_m, 0.0))
+def stopping_speed(gap_m, v_lead, s0_m: float, decel_mps2: float, maximum=np.maximum, sqrt=np.sqrt):
+    """The highest speed [m/s] from which braking at ``decel_mps2`` sheds the speed difference to a leader
+    driving ``v_lead`` before the gap closes to ``s0_m``: v_lead + √(2·b·(gap − s0)) — for a red light
+    (v_lead = 0), the speed that still stops s0 short of it (PDMLiteConfig.idm_stop_decel_mps2).
+    ``(K,)`` arrays, or Python floats with ``maximum=max, sqrt=math.sqrt`` (as :func:`_idm_speed_after`)."""
+    return maximum(v_lead, 0.0) + sqrt(2.0 * decel_mps2 * maximum(gap_m - s0_m, 0.0))
 
 
 def _idm_speed_after(gap_m, v_lead, v: float, v_desired: float, s0_m: float, headway_s: float, a: float, sqrt_ab: float, config, maximum):

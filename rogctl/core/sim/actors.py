@@ -111,10 +111,15 @@ class NpcVehicle(IDMVehicle):
                 self.action["acceleration"] = -b.brake_decel if self.speed > 0 else 0.0
 
     @property
+    def cut_in_pending(self) -> bool:
+        """Whether its cut-in (Behaviour.cut_in_lane) may still happen: not made, its time not up."""
+        b = self.behaviour
+        return b.cut_in_lane is not None and not b.cut_in_done and self.sim_time_s <= b.cut_in_within_s
+
+    @property
     def syncing(self) -> bool:
         """Whether it is keeping pace with the ego for a pending cut-in (Behaviour.cut_in_sync_mps)."""
-        b = self.behaviour
-        return b.cut_in_sync_mps is not None and not b.cut_in_done and self.sim_time_s <= b.cut_in_within_s
+        return self.behaviour.cut_in_sync_mps is not None and self.cut_in_pending
 
     @property
     def script_over(self) -> bool:
@@ -124,7 +129,7 @@ class NpcVehicle(IDMVehicle):
         b = self.behaviour
         if not b.over:
             braked = b.brake_at_s is None or (b.stopped_since_s is not None and self.sim_time_s - b.stopped_since_s >= b.brake_hold_s)
-            cut = b.cut_in_lane is None or (self.lane_index == b.cut_in_lane if b.cut_in_done else self.sim_time_s > b.cut_in_within_s)
+            cut = not self.cut_in_pending and (not b.cut_in_done or self.lane_index == b.cut_in_lane)
             b.over = braked and cut and (b.resume_at_m is None or b.resumed)
         return b.over
 

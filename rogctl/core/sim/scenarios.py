@@ -84,8 +84,8 @@ class SceneBuilder:
 
     def vehicle(self, lane_index, s: float, speed: float, target_speed: float | None = None, destination: str | None = None, behaviour: Behaviour | None = None, lane_change: bool = True, length: float = 5.0) -> NpcVehicle:
         lane = self.network.get_lane(lane_index)
-        # each vehicle its own copy: a Behaviour also keeps the vehicle's script state
-        behaviour = replace(behaviour or Behaviour(), aggressive=(behaviour is not None and behaviour.aggressive) or self.variant.aggressive)
+        behaviour = replace(behaviour or Behaviour())  # its own copy: a Behaviour also keeps the vehicle's script state
+        behaviour.aggressive |= self.variant.aggressive
         v = NpcVehicle(self.road, lane.position(s, 0.0), lane.heading_at(s), speed, actor_id=self._id(), behaviour=behaviour, length=length, target_speed=target_speed if target_speed is not None else speed, enable_lane_change=lane_change)
         v.target_lane_index = lane_index
         v.lane_index, v.lane = lane_index, lane

@@ -106,8 +106,6 @@ class FrameLog:
         }
 
 
-
-
 class World:
     """One scene: road, traffic, ego, route, lights, infractions. Build with ``core.sim.scenarios``."""
 
@@ -278,7 +276,7 @@ class World:
                 v.target_speed = self.ego.speed + b.cut_in_sync_mps
             if b.lane_change_after and not v.enable_lane_change and v.script_over:
                 v.enable_lane_change = True
-            if b.cut_in_lane is not None and not b.cut_in_done and v.sim_time_s <= b.cut_in_within_s:
+            if v.cut_in_pending:
                 ahead = to_local(v.position[None], ego_pose)[0, 0] - (v.LENGTH + self.ego.LENGTH) / 2
                 lo, hi = v.behaviour.cut_in_gap_m
                 if lo <= ahead <= hi:
