@@ -6,10 +6,12 @@ one ``rogctl evaluate`` process, timed from its start to its exit, as a user run
 configuration pays its own start-up — the imports and the first route's warm-up (the compiled kernels,
 scipy; :mod:`rogctl.core.warmup`) in the process itself with 1 worker, in the pool's forkserver with
 2, in each Ray worker with Ray (while the run estimates the routes' costs); and ``ray_2`` starts and
-stops a local Ray instance (``ray.init`` starts five Python processes — dashboard, autoscaler monitor,
-log monitor, two raylet agents — and waits on the raylet: 2.2–3.2 s on this 2-core machine,
+stops a local Ray instance (``ray.init`` starts the GCS and the raylet and waits on the raylet's two
+Python agents; rogctl leaves out the dashboard, log monitor and autoscaler monitor,
+:func:`rogctl.core.parallel.start_local_ray`: 1.7–1.8 s on this 2-core machine,
 ``ray_start_s_every_round``). ``ray_2_warm`` joins an instance started before the clock runs
-(``--address``, as on a running cluster); that instance's ``ray.init`` and ``ray.shutdown`` are timed: Ray's fixed cost. (The
+(``--address``, as on a running cluster); that instance's ``ray.init`` and ``ray.shutdown`` are
+timed: Ray's fixed cost. (The
 runs used to be ``run_evaluate`` calls in this one process: the 1-worker run then reused the process
 the run before had warmed up, while the pool's workers started cold, so the pool was charged a
 start-up the 1-worker run did not pay.) All runs must write byte-identical data (provenance and

@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 import time
+import types
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,7 +70,7 @@ def test_every_backend_returns_every_result_to_the_parent(backend, workers):
 @pytest.mark.parametrize("backend,workers", BACKENDS)
 def test_raising_route_is_recorded_and_the_others_finish(backend, workers, ray_sees_tests, monkeypatch):
     stopped = []
-    if backend == "ray":  # the instance this run starts is stopped whole, its autoscaler monitor killed first
+    if backend == "ray":  # the instance this run starts is its GCS and raylet only, and it is stopped whole
         import ray
 
         import rogctl.core.parallel as parallel
@@ -79,11 +80,14 @@ def test_raising_route_is_recorded_and_the_others_finish(backend, workers, ray_s
             stop(ray_module)
 
         monkeypatch.setattr(parallel, "_end_ray_session", stop)
+        rays_node_class = ray._private.node.Node
     results, failures = fan_out(Square(fail_on=(2,)), range(5), workers, backend)
     if backend == "ray":
-        assert not ray.is_initialized() and {"monitor", "raylet", "gcs_server"} <= {kind for kind, _ in stopped}
+        kinds = {kind for kind, _ in stopped}
+        assert not ray.is_initialized() and {"raylet", "gcs_server"} <= kinds
+        assert not kinds & {"monitor", "log_monitor", "dashboard"}, kinds  # _lean_ray_node left them out
         assert all(process.poll() is not None for _, process in stopped), "a Ray process outlived the run"
-        assert [process.returncode for kind, process in stopped if kind == "monitor"] == [-9]  # SIGKILL, no 1-s wait
+        assert ray._private.node.Node is rays_node_class  # the private class is Ray's own again
     assert sorted(results) == ["0", "1", "3", "4"]
     assert [f.key for f in failures] == ["2"]
     assert failures[0].error == "ValueError: route 2 is broken second line"  # one line
@@ -323,8 +327,42 @@ def test_each_local_ray_instance_starts_with_rogctls_own_system_config():
             config["object_spilling_config"] = '{"type": "filesystem", "params": {"directory_path": "/tmp/ray/session_1"}}'
 
     start_local_ray(RayInit(), 2)
-    start_local_ray(RayInit(), 2)
+    start_local_ray(RayInit(), 2)  # a Ray without the private node class: the plain ray.init
     assert given == [{"worker_niceness": 0}, {"worker_niceness": 0}]
+
+
+def test_local_ray_starts_without_dashboard_log_monitor_and_autoscaler_and_restores_rays_node_class():
+    class Params:
+        no_monitor, include_log_monitor = False, True
+
+    class Node:  # Ray's private node class, as far as ray.init and the lean start see it
+        def __init__(self, ray_params, head=False, shutdown_at_exit=True):
+            self.params, self.api_server = ray_params, None
+            self.start_api_server(include_dashboard=False, raise_on_failure=True)
+
+        def start_api_server(self, *, include_dashboard, raise_on_failure):
+            self.api_server = "started"
+
+    made = []
+
+    class FakeRay:
+        _private = types.SimpleNamespace(node=types.SimpleNamespace(Node=Node))
+
+        def init(self, **kwargs):
+            node_class = self._private.node.Node
+            made.extend([node_class(Params(), head=True, shutdown_at_exit=False), node_class(Params())])
+            if kwargs.get("num_cpus") == 3:
+                raise RuntimeError("raylet failed to start")
+
+    start_local_ray(FakeRay(), 2)
+    head, joined = made
+    assert issubclass(type(head), Node) and type(head) is not Node and head.api_server is None
+    assert (head.params.no_monitor, head.params.include_log_monitor) == (True, False)
+    assert (joined.params.no_monitor, joined.params.include_log_monitor) == (False, True)  # head nodes only
+    assert FakeRay._private.node.Node is Node
+    with pytest.raises(RuntimeError, match="raylet"):
+        start_local_ray(FakeRay(), 3)
+    assert FakeRay._private.node.Node is Node  # restored when ray.init fails too
 
 
 # ------------------------------------------------------------------------------------------------------

@@ -30,6 +30,7 @@ import threading
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable
+from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -319,10 +320,47 @@ LOCAL_RAY_SYSTEM_CONFIG = MappingProxyType({"worker_niceness": 0})
 
 
 def start_local_ray(ray, workers: int) -> None:
-    """Start (and connect to) a new local Ray instance of ``workers`` CPUs for this process."""
+    """Start (and connect to) a new local Ray instance of ``workers`` CPUs for this process: its GCS
+    and raylet only (:func:`_lean_ray_node`)."""
     # address="local": a new instance even when RAY_ADDRESS is set or a `ray start` cluster runs here
-    ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
-             _system_config=dict(LOCAL_RAY_SYSTEM_CONFIG))
+    with _lean_ray_node(ray):
+        ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
+                 _system_config=dict(LOCAL_RAY_SYSTEM_CONFIG))
+
+
+@contextmanager
+def _lean_ray_node(ray):
+    """While ``ray.init`` starts a local instance in the block, leave out the three head processes
+    that a run on a fixed number of local CPUs never uses: the dashboard (its HTTP API — ``ray.init``
+    starts it even with ``include_dashboard=False``, with its usage-stats module only, and waits for
+    it to publish its address), the log monitor (it streams worker logs to the driver, which
+    ``log_to_driver=False`` drops) and the autoscaler monitor (nothing to scale). Each is a Python
+    process that imports Ray while the instance starts; on this 2-core machine they made ``ray.init``
+    take 3.7–3.9 s instead of 1.7–2.0 s (``ray start`` has ``--no-monitor`` and
+    ``--include-log-monitor`` for two of them).
+
+    Done through Ray's private node class, which ``ray.init`` looks up when it starts the instance; on a
+    Ray without it (another version) the block runs the plain ``ray.init``."""
+    module = getattr(getattr(ray, "_private", None), "node", None)
+    node_class = getattr(module, "Node", None)
+    if node_class is None or not hasattr(node_class, "start_api_server"):
+        yield
+        return
+
+    class LeanNode(node_class):
+        def __init__(self, ray_params, head=False, *args, **kwargs):
+            if head:  # RayParams' own names for ray start's --no-monitor, --include-log-monitor
+                ray_params.no_monitor, ray_params.include_log_monitor = True, False
+            super().__init__(ray_params, head, *args, **kwargs)
+
+        def start_api_server(self, **_):  # no dashboard process
+            return None
+
+    module.Node = LeanNode
+    try:
+        yield
+    finally:
+        module.Node = node_class
 
 
 def _ray_connect(ray, workers: int, address: str | None) -> bool:
@@ -407,9 +445,10 @@ def _end_ray_session(ray) -> None:
     ``ray.shutdown()`` stops the GCS before the autoscaler monitor; the monitor's SIGTERM handler then
     tries to report to the stopped GCS until Ray gives up on it after 1 s and kills it — 0.9 of the
     1.3 s a shutdown takes here, on a 2-CPU instance of fixed size that has nothing to autoscale.
-    So the monitor is killed first. It is found through Ray's private node handle, which lists only
-    processes this driver started (none when it joined a cluster); without that handle (another Ray
-    version) the plain shutdown runs."""
+    So the monitor is killed first — where there is one: :func:`start_local_ray` starts none, unless
+    Ray lacks the private class it leaves the monitor out through. The monitor is found through Ray's
+    private node handle, which lists only processes this driver started (none when it joined a
+    cluster); without that handle (another Ray version) the plain shutdown runs."""
     node = getattr(getattr(ray, "_private", None), "worker", None)
     node = getattr(node, "_global_node", None)
     for info in (getattr(node, "all_processes", None) or {}).get("monitor", []):
