@@ -420,3 +420,26 @@ def test_the_experts_roll_out_the_worlds_own_ego_model(throttle_accel):
         predicted = out.info["plan_rollout"].poses[0, 0]
         world.step(out.controls)
         np.testing.assert_allclose(predicted, world.ego_state[:3], atol=1e-6)
+
+
+def test_rog_shifts_away_from_a_car_beside_it_in_the_lane_it_changes_into():
+    # the route changes one lane right (y 8 → 4) while a car drives straight down that lane beside the
+    # ego: across the lane it does not move at all, so the shift goes left, back into the ego's lane —
+    # measured across the slanted lane-change path it seemed to move left, and every shift went right
+    b = straight_road(n_lanes=3)
+    b.vehicle(("a", "b", 1), START - 1.0, 13.5, target_speed=13.5, lane_change=False)
+    legs = [RouteLeg(("a", "b", 2), START, START + 5.0), RouteLeg(("a", "b", 1), START + 45.0, START + 200.0)]
+    world = b.build(legs, 15.0, META)
+    expert = RogExpert(fov_alignment=False)  # the car is beside the ego, outside the student's view
+    expert.reset(world)
+    for _ in range(40):
+        plan = expert.plan(world)
+        if plan.emergency_stop:
+            break
+        world.step(expert.act(world).controls)
+    assert plan.emergency_stop and plan.near_lane_change and plan.actor_id == world.actors().ids[0]
+    replan = expert.expand(world, plan)
+    assert replan.side == 1.0
+    assert replan.success is True and replan.offset_m > 0.0
+    drive(world, expert, 200)
+    assert world.rc_pct > 60.0 and not [e for e in world.events if e.type.startswith("collision")]

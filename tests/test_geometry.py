@@ -150,6 +150,24 @@ def test_route_project_reports_a_point_past_the_route_end_as_off_route():
     assert s == pytest.approx(route.s[len(route.points) // 2], abs=1e-6) and lateral == pytest.approx(1.5, abs=1e-6)
 
 
+def test_route_lane_heading_follows_the_lanes_through_a_lane_change_and_a_turn():
+    """Through a lane change the centerline cuts across the lanes, its lane heading stays the lanes'
+    direction; elsewhere — a junction's left turn too — the two are the same."""
+    from rogctl.core.sim import networks
+    from rogctl.core.sim.route import RouteLeg, build_route
+
+    net, _ = networks.straight_road(2, 300.0, 4.0, 15.0)
+    route = build_route(net, [RouteLeg(("a", "b", 1), 50.0, 100.0), RouteLeg(("a", "b", 0), 130.0, 200.0)])
+    assert route.lane_heading.shape == route.heading.shape
+    np.testing.assert_allclose(route.lane_heading, 0.0, atol=1e-9)  # the road runs along +x
+    assert np.abs(route.heading[route.lane_change]).max() > 0.15  # the lane change slants by ~atan(4 / 30 · π / 2)
+    net, _ = networks.intersection()
+    legs = [RouteLeg(lane, 0.0, net.get_lane(lane).length) for lane in [("o0", "ir0", 0), ("ir0", "il1", 0), ("il1", "o1", 0)]]
+    route = build_route(net, legs)
+    turn = np.angle(np.exp(1j * (route.heading - route.lane_heading)))
+    assert np.ptp(np.unwrap(route.heading)) > 1.0 and np.abs(turn[1:-1]).max() < 0.02
+
+
 @lru_cache(maxsize=1)
 def _straight_route():
     from rogctl.core.sim import networks

@@ -289,7 +289,7 @@ class RogExpert(PDMLiteExpert):
         s_from, s_to = s_first - rc.shift_before_m - half, s_last + rc.shift_after_m + half
         weights = shift_weights(plan.cum, s_from, s_to, rc.ease_m)
         offsets = rc.offsets_m
-        sides = self._shift_sides(plan, o, s_first)
+        sides = self._shift_sides(world.route, plan, o, s_first)
         normals = path_normals(plan.path)
         shifted = [local_shift(plan.path, weights, offsets, side, normals) for side in sides]
         valid = np.split(lane_valid(world, plan.route_i0, np.concatenate(shifted), weights, rc), len(sides))  # both sides in one pass
@@ -346,17 +346,22 @@ class RogExpert(PDMLiteExpert):
         half = 0.5 * (ego_size[0] + float(plan.actors.boxes[o, Box.LENGTH]))
         return s_actor - half, s_actor + half
 
-    def _shift_sides(self, plan: NominalPlan, o: int, s_first: float) -> list[float]:
+    def _shift_sides(self, route, plan: NominalPlan, o: int, s_first: float) -> list[float]:
         """The side (+1 left, −1 right) away from actor o's direction of motion — away from where it
-        stands when it hardly moves sideways —, or both when it stands still dead ahead."""
+        stands when it hardly moves sideways —, or both when it stands still dead ahead.
+
+        Sideways is across the lane at the first overlap (the route's ``lane_heading``), not across the
+        nominal path: through a scripted lane change the path cuts across the lanes at a slant, so a car
+        driving straight down the target lane beside the ego moved "sideways" against the path, and the
+        shift went towards it (ood/base/highway_dense/300000: every offset to the right collided, the
+        larger the sooner)."""
         rc = self.rog_config
         cum, path = plan.cum, plan.path
         # one point and one actor, in Python floats: numpy calls on 2-vectors cost more than their sums
         px, py = point_along(path, cum, s_first, segment_at(cum, s_first))
         i = min(max(int(np.searchsorted(cum, s_first)), 0), len(cum) - 2)
-        dx, dy = float(path[i + 1, 0] - path[i, 0]), float(path[i + 1, 1] - path[i, 1])
-        norm = max(math.hypot(dx, dy), 1e-9)
-        nx, ny = -dy / norm, dx / norm
+        heading = float(route.lane_heading[min(plan.route_i0 + i, len(route.lane_heading) - 1)])
+        nx, ny = -math.sin(heading), math.cos(heading)
         x, y, _, _, yaw = plan.actors.boxes[o].tolist()
         speed = float(plan.actors.speed[o])
         v_lat = speed * math.cos(yaw) * nx + speed * math.sin(yaw) * ny

@@ -3,7 +3,9 @@
 A route is built from legs — (lane, s_from, s_to) pieces of lane centerlines. Two consecutive legs on
 the same road but different lanes are a lane change: the gap between them is bridged with the cosine
 ease of the paper, E(u) = (1 − cos πu)/2, between the two lanes' centrelines. The result is resampled
-at 0.1 m (the controllers' resolution) with per-point speed limit, junction mask, lane width and road.
+at 0.1 m (the controllers' resolution) with per-point speed limit, junction mask, lane width, road and
+the heading of the lane the point belongs to (through a lane change, the lanes' own direction, not the
+blend's: what "across the road" means there).
 """
 
 from __future__ import annotations
@@ -31,9 +33,11 @@ def cosine_ease(u: np.ndarray) -> np.ndarray:
 
 @dataclass
 class Route:
-    """Centerline ``points (M, 2)`` at 0.1 m with arc length ``s (M,)`` [m], ``heading (M,)`` [rad],
-    ``speed_limit (M,)`` [m/s], ``junction (M,)`` bool, ``lane_change (M,)`` bool, ``lane_width (M,)``
-    [m] and ``road (M,)`` int, an index into ``roads`` (the (from, to) road of the point)."""
+    """Centerline ``points (M, 2)`` at 0.1 m with arc length ``s (M,)`` [m], ``heading (M,)`` [rad] (of
+    the centerline), ``speed_limit (M,)`` [m/s], ``junction (M,)`` bool, ``lane_change (M,)`` bool,
+    ``lane_width (M,)`` [m], ``road (M,)`` int, an index into ``roads`` (the (from, to) road of the point),
+    and ``lane_heading (M,)`` [rad]: the direction of the lane there — the centerline's own heading except
+    through a lane change, where the centerline cuts across the lanes at a slant."""
 
     points: np.ndarray
     s: np.ndarray
@@ -44,6 +48,7 @@ class Route:
     lane_width: np.ndarray
     road: np.ndarray
     roads: list
+    lane_heading: np.ndarray
     legs: list = field(default_factory=list)
 
     @property
@@ -78,7 +83,7 @@ class Route:
 
 def build_route(network, legs: list[RouteLeg], junction_lanes: set = frozenset(), default_speed_limit: float = 20.0) -> Route:
     """Sample ``legs`` through ``network`` into a :class:`Route` (see module docstring)."""
-    pieces, limits, junc, change, width, road_ids = [], [], [], [], [], []
+    pieces, limits, junc, change, width, road_ids, lane_dirs = [], [], [], [], [], [], []
     roads: list = []
 
     def road_id(lane_index):
@@ -109,15 +114,17 @@ def build_route(network, legs: list[RouteLeg], junction_lanes: set = frozenset()
             change.append(np.ones(len(blend), bool))
             width.append(np.full(len(blend), lane.width_at(0.0)))
             road_ids.append(np.full(len(blend), road_id(leg.lane_index)))
+            lane_dirs.append(path_headings(pb))  # the lanes run side by side (one road)
         pieces.append(pts)
         limits.append(np.full(len(pts), lane.speed_limit or default_speed_limit))
         junc.append(np.full(len(pts), leg.lane_index in junction_lanes or leg.lane_index[:2] in junction_lanes))
         change.append(np.zeros(len(pts), bool))
         width.append(np.full(len(pts), lane.width_at(0.0)))
         road_ids.append(np.full(len(pts), road_id(leg.lane_index)))
+        lane_dirs.append(path_headings(pts))
 
     dense = np.concatenate(pieces)
-    attrs = [np.concatenate(a) for a in (limits, junc, change, width, road_ids)]
+    attrs = [np.concatenate(a) for a in (limits, junc, change, width, road_ids, lane_dirs)]
     keep = np.concatenate([[True], np.linalg.norm(np.diff(dense, axis=0), axis=-1) > 1e-6])
     dense = dense[keep]
     attrs = [a[keep] for a in attrs]
@@ -126,7 +133,7 @@ def build_route(network, legs: list[RouteLeg], junction_lanes: set = frozenset()
     # Resample positions and carry each attribute from the nearest dense sample.
     points = np.column_stack([np.interp(s, cum, dense[:, 0]), np.interp(s, cum, dense[:, 1])])
     nearest = np.clip(np.searchsorted(cum, s), 0, len(cum) - 1)
-    limit, junction, lane_change, lane_width, road = (a[nearest] for a in attrs)
+    limit, junction, lane_change, lane_width, road, lane_heading = (a[nearest] for a in attrs)
     return Route(
         points=points,
         s=s,
@@ -138,4 +145,5 @@ def build_route(network, legs: list[RouteLeg], junction_lanes: set = frozenset()
         road=road.astype(np.int64),
         roads=roads,
         legs=list(legs),
+        lane_heading=lane_heading.astype(np.float64),
     )
