@@ -244,6 +244,22 @@ def test_slow_traffic_speeds_up_past_its_stretch_each_vehicle_on_its_own():
     assert n_slow >= 10
 
 
+def test_dense_slow_traffic_crawls_instead_of_standing_in_a_jam():
+    """The dense variant packs streams 1.6× closer, but never below MIN_STREAM_SPACING_M (IDM's standstill
+    distance + 1 m): the merge scene's slow stream (11–16 m apart at 5–7 m/s) used to be spawned 6.9 m
+    apart, braked to a stand within 2.5 s (53 of 65 cars) and stood for over a minute; now it crawls."""
+    from rogctl.core.sim.scenarios import MIN_STREAM_SPACING_M
+
+    world = build_scenario("merge_slow_traffic", 303500, "dense")
+    stream = np.abs(world.actors().state[:, 1] - 4.0) < 1.0  # the main road's slow lane
+    xs = np.sort(world.actors().state[stream, 0])
+    assert len(xs) > 40 and np.diff(xs).min() >= MIN_STREAM_SPACING_M - 1e-9
+    for _ in range(100):
+        world.step(np.array([0.0, 1.0, 0.0]))
+    v = world.actors().state[stream, 3]
+    assert (v < 0.05).sum() <= 2 and v.mean() > 1.0
+
+
 def test_contact_below_min_speed_is_ignored():
     b = _straight_scene()
     b.static(("a", "b", 0), 52.5, 0.0, 2.0, 2.0)  # touching the ego's front bumper at start

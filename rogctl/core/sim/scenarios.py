@@ -62,6 +62,12 @@ VARIANTS: dict[str, Variant] = {
 #: The braking a spawned vehicle is assumed to manage to keep its distance [m/s²] (highway-env's IDM
 #: brakes comfortably at 5, at most at 6).
 SPAWN_DECEL_MPS2 = 4.0
+#: The closest two vehicles of one traffic stream are spawned, centre to centre [m]: 1 m over IDM's
+#: standstill distance (highway-env's d0 = 5 m + a 5 m car, centre to centre). Closer, IDM brakes every
+#: car of the stream to a stop and a standing car starts only once the one ahead has left, so the jam
+#: dissolves from its head, a car every ~1.5 s: the dense variant's slow merge traffic (11–16 m / 1.6)
+#: stood still for over a minute from its second second.
+MIN_STREAM_SPACING_M = NpcVehicle.DISTANCE_WANTED + 1.0
 
 
 class SceneBuilder:
@@ -95,7 +101,8 @@ class SceneBuilder:
         return v
 
     def traffic(self, lane_index, s_from: float, s_to: float, spacing: tuple[float, float], speed: tuple[float, float], **kwargs) -> list[NpcVehicle]:
-        """A stream of vehicles along a lane with random gaps (scaled down by the variant's density).
+        """A stream of vehicles along a lane with random gaps (scaled down by the variant's density, to
+        no less than :data:`MIN_STREAM_SPACING_M`).
 
         A slot too close to a vehicle already on the road (another stream's, across a lane seam or on
         the same lane) is left empty (:meth:`_room_for`): two streams drawn independently would
@@ -106,7 +113,7 @@ class SceneBuilder:
             v = float(self.rng.uniform(*speed))  # drawn either way: the scene's other draws stay the same
             if self._room_for(lane.position(s, 0.0), lane.heading_at(s), v):
                 out.append(self.vehicle(lane_index, s, v, **kwargs))
-            s += float(self.rng.uniform(*spacing)) / self.variant.density
+            s += max(float(self.rng.uniform(*spacing)) / self.variant.density, MIN_STREAM_SPACING_M)
         return out
 
     def _room_for(self, xy: np.ndarray, heading: float, speed: float, length: float = 5.0, gap_m: float = 1.0, decel: float = SPAWN_DECEL_MPS2) -> bool:
