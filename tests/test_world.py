@@ -6,7 +6,7 @@ import pytest
 from rogctl.core.sim.actors import ActorKind, StaticObject
 from rogctl.core.sim.fov import in_fov
 from rogctl.core.sim.infractions import CollisionDeduplicator, InfractionRules
-from rogctl.core.sim.networks import straight_road
+from rogctl.core.sim.networks import roundabout, straight_road
 from rogctl.core.sim.route import RouteLeg
 from rogctl.core.sim.scenarios import SCENARIO_TYPES, VARIANTS, SceneBuilder, Variant, build_scenario, obstacle_in_lane
 from rogctl.core.sim.traffic_lights import SignalController, SignalTiming, TrafficLight
@@ -258,6 +258,34 @@ def test_dense_slow_traffic_crawls_instead_of_standing_in_a_jam():
         world.step(np.array([0.0, 1.0, 0.0]))
     v = world.actors().state[stream, 3]
     assert (v < 0.05).sum() <= 2 and v.mean() > 1.0
+
+
+def test_a_ring_car_measures_its_leader_down_the_exit_along_the_exit_not_across_the_arc():
+    """A car at the end of a ring arc, about to take the exit, with a car ahead on the exit lane. The
+    neighbour search finds that leader on the linked exit lane; highway-env then measures it along the
+    car's own arc, where a car tens of metres down the exit folds to a few metres and IDM stops the
+    ring car (roundabout seed 8000: 8 m for 36 m; paper id 8020 and 8029 timed out behind such a car).
+    FastRoad.gap_along measures it where the search found it."""
+    from rogctl.core.sim.lanes import lane_gap
+
+    net, junction = roundabout()
+    b = SceneBuilder(net, junction, 0, Variant(), npc_collisions=False, connected_lanes=True)
+    arc = net.get_lane(("se", "ex", 0))
+    car = b.vehicle(("se", "ex", 0), arc.length - 3.0, 7.0, target_speed=8.0, destination="exr", lane_change=False)
+    leader = b.vehicle(("ex", "exs", 0), 30.0, 7.0, target_speed=8.0, destination="exr", lane_change=False)
+    legs = [RouteLeg(("ser", "ses", 0), 60.0, 100.0)]
+    world = b.build(legs, 0.0, SceneMeta("test", "base", 0, "-"))
+    front, _ = world.road.neighbour_vehicles(car, car.lane_index)
+    assert front is leader
+    true_gap = np.hypot(*(leader.position - car.position))
+    assert true_gap > 25.0 and lane_gap(car.lane, car.position, leader.position) < 15.0  # the fold
+    assert world.road.gap_along(car, car.lane_index, front) == pytest.approx(3.0 + 30.0, abs=1.5)
+    along, folded = car.acceleration(car, front, None, lane_index=car.lane_index), car.acceleration(car, front, None)
+    assert folded < -2.0 and along > folded + 2.0  # highway-env's measure brakes it hard; 33 m ahead hardly does
+    other = b.vehicle(("se", "ex", 0), 5.0, 7.0, target_speed=8.0, lane_change=False)  # a leader on the arc itself
+    world.road.invalidate()
+    front, _ = world.road.neighbour_vehicles(other, other.lane_index)
+    assert front is car and world.road.gap_along(other, other.lane_index, car) == lane_gap(other.lane, other.position, car.position)
 
 
 def test_contact_below_min_speed_is_ignored():

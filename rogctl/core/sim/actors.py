@@ -167,11 +167,12 @@ class NpcVehicle(IDMVehicle):
         if self.enable_lane_change:
             self.change_lane_policy()
         steering = min(max(self.steering_control(self.target_lane_index), -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE)
+        # each leader at its distance along the lane it was searched on (FastRoad.gap_along)
         front, rear = self.road.neighbour_vehicles(self, self.lane_index)
-        acceleration = self.acceleration(ego_vehicle=self, front_vehicle=front, rear_vehicle=rear)
+        acceleration = self.acceleration(ego_vehicle=self, front_vehicle=front, rear_vehicle=rear, lane_index=self.lane_index)
         if self.lane_index != self.target_lane_index:  # changing lane: the target lane's leader counts too
             front, rear = self.road.neighbour_vehicles(self, self.target_lane_index)
-            acceleration = min(acceleration, self.acceleration(ego_vehicle=self, front_vehicle=front, rear_vehicle=rear))
+            acceleration = min(acceleration, self.acceleration(ego_vehicle=self, front_vehicle=front, rear_vehicle=rear, lane_index=self.target_lane_index))
         acceleration = min(max(acceleration, -self.ACC_MAX), self.ACC_MAX)
         Vehicle.act(self, {"steering": steering, "acceleration": acceleration})
 
@@ -188,8 +189,11 @@ class NpcVehicle(IDMVehicle):
         steering_angle = math.atan(2 * math.tan(slip_angle))
         return float(min(max(steering_angle, -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE))
 
-    def acceleration(self, ego_vehicle, front_vehicle=None, rear_vehicle=None) -> float:
-        """``IDMVehicle.acceleration``: free-road term towards the target speed, minus the gap term."""
+    def acceleration(self, ego_vehicle, front_vehicle=None, rear_vehicle=None, lane_index=None) -> float:
+        """``IDMVehicle.acceleration``: free-road term towards the target speed, minus the gap term. The
+        gap: along ``lane_index`` as the neighbour search found the leader there
+        (:meth:`~rogctl.core.sim.road.FastRoad.gap_along`), or, without one, along the vehicle's lane
+        (highway-env's ``lane_distance_to``)."""
         if not ego_vehicle or not isinstance(ego_vehicle, Vehicle):
             return 0
         ego_target_speed = getattr(ego_vehicle, "target_speed", 0)
@@ -197,7 +201,11 @@ class NpcVehicle(IDMVehicle):
             ego_target_speed = min(max(ego_target_speed, 0), ego_vehicle.lane.speed_limit)
         acceleration = self.COMFORT_ACC_MAX * (1 - (max(ego_vehicle.speed, 0) / abs(utils.not_zero(ego_target_speed))) ** self.DELTA)
         if front_vehicle:
-            d = lane_gap(ego_vehicle.lane, ego_vehicle.position, front_vehicle.position)  # ego_vehicle.lane_distance_to(front_vehicle)
+            gap_along = getattr(self.road, "gap_along", None)
+            if lane_index is not None and gap_along is not None:
+                d = gap_along(ego_vehicle, lane_index, front_vehicle)
+            else:
+                d = lane_gap(ego_vehicle.lane, ego_vehicle.position, front_vehicle.position)  # ego_vehicle.lane_distance_to(front_vehicle)
             acceleration -= self.COMFORT_ACC_MAX * (self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(d)) ** 2
         return acceleration
 

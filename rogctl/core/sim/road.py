@@ -19,7 +19,7 @@ from highway_env.road.road import Road
 from highway_env.vehicle.objects import Landmark
 
 from rogctl.core.geometry import PREFILTER_SLACK_M, Box, separating_axis_overlap
-from rogctl.core.sim.lanes import LaneLocator, lane_coordinates, local_xy, on_lane_mask
+from rogctl.core.sim.lanes import LaneLocator, lane_coordinates, lane_gap, local_xy, on_lane_mask
 
 
 class FastRoad(Road):
@@ -83,23 +83,42 @@ class FastRoad(Road):
 
     def _lane_order(self, lane_index):
         """The road users on ``lane_index`` (or, first match wins, on its linked lanes) sorted by their
-        along-lane coordinate: ``(s (K,), user indices (K,))`` as lists, cached for the frame.
+        along-lane coordinate: ``(s (K,), user indices (K,))`` as lists, cached for the frame, and per
+        road user ``(N,)`` that coordinate and the offset of the lane it was found on (NaN: on none).
 
         The sort is stable, so users at equal ``s`` stay in road-user order — the order in which
         highway-env's argmin/argmax scan breaks ties."""
         cached = self._order_cache.get(lane_index)
         if cached is None:
             users, _ = self._road_users()
-            s_best = np.full(len(users), np.nan)
+            s_best, offset_best = np.full(len(users), np.nan), np.full(len(users), np.nan)
             for index, offset in self._linked_lanes(lane_index):
                 s, on = self._on_lane(index)
                 take = on & np.isnan(s_best)  # first matching lane wins, as in highway-env
                 s_best[take] = s[take] + offset
+                offset_best[take] = offset
             found = np.flatnonzero(~np.isnan(s_best))
             order = found[np.argsort(s_best[found], kind="stable")]
-            cached = (s_best[order].tolist(), order.tolist())
+            cached = (s_best[order].tolist(), order.tolist(), s_best, offset_best)
             self._order_cache[lane_index] = cached
         return cached
+
+    def gap_along(self, vehicle, lane_index, other) -> float:
+        """Distance [m] from ``vehicle`` to ``other`` along ``lane_index`` as :meth:`neighbour_vehicles`
+        found ``other`` there: on the lane itself, ``RoadObject.lane_distance_to`` on that lane; on a
+        linked lane, through that lane's offset.
+
+        highway-env's IDM measures every leader along the vehicle's *current* lane instead. Where the
+        leader was found on another lane — the target lane of a lane change or of the road's next
+        segment, a connected lane — and the current lane is an arc, that folds a far car close: at a
+        roundabout exit a car 36 m down the exit lane "stood" 8 m ahead across the ring's arc, and ring
+        traffic stopped there for tens of seconds."""
+        lane = self.network.get_lane(lane_index)
+        i = self._index.get(id(other))
+        _, _, s_best, offset_best = self._lane_order(lane_index)
+        if i is None or offset_best[i] != offset_best[i] or offset_best[i] == 0.0:
+            return lane_gap(lane, vehicle.position, other.position)
+        return float(s_best[i]) - local_xy(lane, *vehicle.position.tolist())[0]
 
     # --- highway-env overrides --------------------------------------------------------------------
     def neighbour_vehicles(self, vehicle, lane_index=None):
@@ -113,7 +132,7 @@ class FastRoad(Road):
         s_self = local_xy(self.network.get_lane(lane_index), *vehicle.position.tolist())[0]
         if s_self != s_self:  # NaN: nothing is ahead of or behind it
             return None, None
-        s_sorted, order = self._lane_order(lane_index)
+        s_sorted, order, _, _ = self._lane_order(lane_index)
         own = self._index.get(id(vehicle))
         # One bisection per query instead of numpy passes over every road user: the front is the first
         # user at s ≥ s_self, the rear the first (in road-user order) of those at the largest s < s_self.
