@@ -201,9 +201,8 @@ class NpcVehicle(IDMVehicle):
             ego_target_speed = min(max(ego_target_speed, 0), ego_vehicle.lane.speed_limit)
         acceleration = self.COMFORT_ACC_MAX * (1 - (max(ego_vehicle.speed, 0) / abs(utils.not_zero(ego_target_speed))) ** self.DELTA)
         if front_vehicle:
-            gap_along = getattr(self.road, "gap_along", None)
-            if lane_index is not None and gap_along is not None:
-                d = gap_along(ego_vehicle, lane_index, front_vehicle)
+            if lane_index is not None:
+                d = self.road.gap_along(ego_vehicle, lane_index, front_vehicle)
             else:
                 d = lane_gap(ego_vehicle.lane, ego_vehicle.position, front_vehicle.position)  # ego_vehicle.lane_distance_to(front_vehicle)
             acceleration -= self.COMFORT_ACC_MAX * (self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(d)) ** 2

@@ -12,6 +12,7 @@ test of the boxes grown by the step's travel. The ego's contacts are the world's
 
 from __future__ import annotations
 
+import math
 from bisect import bisect_left
 
 import numpy as np
@@ -114,9 +115,10 @@ class FastRoad(Road):
         roundabout exit a car 36 m down the exit lane "stood" 8 m ahead across the ring's arc, and ring
         traffic stopped there for tens of seconds."""
         lane = self.network.get_lane(lane_index)
-        i = self._index.get(id(other))
         _, _, s_best, offset_best = self._lane_order(lane_index)
-        if i is None or offset_best[i] != offset_best[i] or offset_best[i] == 0.0:
+        i = self._index.get(id(other))
+        offset = float(offset_best[i]) if i is not None else 0.0
+        if offset == 0.0 or math.isnan(offset):  # on the lane itself (or not on it at all)
             return lane_gap(lane, vehicle.position, other.position)
         return float(s_best[i]) - local_xy(lane, *vehicle.position.tolist())[0]
 
