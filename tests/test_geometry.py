@@ -20,7 +20,9 @@ from rogctl.core.geometry import (
     boxes_overlap,
     interpolate_path,
     obb_apart,
+    pchip_resample,
     project_on_path,
+    resample_path,
     separating_axis_overlap,
 )
 
@@ -318,3 +320,50 @@ def test_global_search_is_the_brute_force_closest_segment(P, seed):
     assert all(len2[seg] > 0.0)
     cum = arc_length(path)
     np.testing.assert_allclose(s, cum[seg] + t[np.arange(8), seg] * np.sqrt(len2[seg]), atol=1e-9)
+
+
+# ------------------------------------------------------------------------------------ PCHIP resampling
+
+
+def _scipy_pchip_resample(points, spacing):
+    """The student path as scipy draws it: ``PchipInterpolator`` over the de-duplicated points' arc lengths."""
+    from scipy.interpolate import PchipInterpolator
+
+    points = np.asarray(points, dtype=np.float64)
+    points = points[np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=-1) > 1e-6])]
+    if len(points) < 2:
+        return np.repeat(points[:1], 2, axis=0)
+    cum = arc_length(points)
+    return resample_path(PchipInterpolator(cum, points, axis=0)(np.linspace(0.0, cum[-1], max(2, int(cum[-1] / 0.05) + 2))), spacing)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 12), st.sampled_from(["scatter", "forward", "stops", "grid"]), st.floats(0.05, 0.5), st.integers(0, 2**32 - 1))
+def test_pchip_resample_is_scipys_pchip_curve_bit_for_bit(n, shape, spacing, seed):
+    """The student's path smoothing makes scipy's PCHIP arithmetic itself (knot slopes, end slopes,
+    Hermite coefficients, the interval rule): random plans — zig-zags, forward paths, repeated points
+    (a stopped plan), points on a 0.1 m grid (exact ties and zero secants) — give scipy's numbers."""
+    rng = np.random.default_rng(seed)
+    if shape == "scatter":
+        pts = rng.normal(size=(n, 2)) * rng.uniform(0.1, 20.0)
+    elif shape == "forward":
+        pts = np.cumsum(rng.uniform(0.0, 3.0, (n, 2)), axis=0)
+    elif shape == "stops":
+        pts = np.cumsum(rng.uniform(-1.0, 3.0, (n, 2)) * (rng.random((n, 1)) < 0.6), axis=0)
+    else:
+        pts = np.round(np.cumsum(rng.uniform(-2.0, 3.0, (n, 2)), axis=0), 1)
+    pts = np.vstack([np.zeros((1, 2)), pts])  # the ego first, as the student prepends it
+    ours, theirs = pchip_resample(pts, spacing), _scipy_pchip_resample(pts, spacing)
+    np.testing.assert_array_equal(ours, theirs)
+
+
+def test_pchip_resample_keeps_the_points_and_a_monotone_plan_monotone():
+    """Through every waypoint (to within the spacing: the samples stop short of the end), at the given spacing, and no overshoot on a plan that only moves forward
+    and left (PCHIP's reason to be: a cubic spline would swing past a sharp turn)."""
+    pts = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0], [6.0, 0.1], [7.0, 3.0], [7.2, 6.0], [7.3, 9.0]])
+    path = pchip_resample(pts, 0.1)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=-1)
+    assert np.all(seg < 0.1 + 1e-9) and np.median(seg) > 0.099
+    assert np.all(np.diff(path[:, 0]) >= -1e-12) and np.all(np.diff(path[:, 1]) >= -1e-12)
+    assert path[:, 0].max() <= 7.3 + 1e-9 and path[:, 1].min() >= -1e-12
+    assert np.min(np.linalg.norm(path[:, None] - pts[None], axis=-1), axis=0).max() < 0.1

@@ -429,17 +429,73 @@ def resample_path(path: np.ndarray, spacing: float, length: float | None = None)
 
 def pchip_resample(points: np.ndarray, spacing: float = 0.1) -> np.ndarray:
     """Smooth sparse waypoints ``(P, 2)`` with a PCHIP curve and resample at ``spacing`` [m] (PDM-Lite's
-    lateral controller input). Duplicate consecutive points are dropped first."""
+    lateral controller input). Duplicate consecutive points are dropped first.
+
+    The curve is scipy's ``PchipInterpolator(cum, points, axis=0)`` over the points' arc lengths,
+    sampled every ~5 cm and resampled linearly — computed by :func:`_pchip_curve`, which makes
+    scipy's arithmetic operation for operation: the same numbers to the bit (tests/test_geometry.py
+    holds it to scipy), in ~10 µs where building scipy's interpolator took ~0.2 ms of each student
+    frame (a tenth of the frame), and without importing scipy.interpolate (~0.4 s) in every worker."""
     points = np.asarray(points, dtype=np.float64)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=-1) > 1e-6])
-    points = points[keep]
+    points = np.ascontiguousarray(points[keep])
     if len(points) < 2:
         return np.repeat(points[:1], 2, axis=0)
     cum = arc_length(points)
-    from scipy.interpolate import PchipInterpolator  # here: ~0.4 s to import, and only the student needs it
-
-    fine = PchipInterpolator(cum, points, axis=0)(np.linspace(0.0, cum[-1], max(2, int(cum[-1] / 0.05) + 2)))
+    fine = _pchip_curve(cum, points, np.linspace(0.0, cum[-1], max(2, int(cum[-1] / 0.05) + 2)))
     return resample_path(fine, spacing)
+
+
+@njit(cache=True, error_model="numpy")
+def _pchip_edge(h0, h1, m0, m1):
+    """PCHIP's one-sided three-point end slope, shape-preserving (``PchipInterpolator._edge_case``)."""
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    if np.sign(d) != np.sign(m0):
+        return 0.0
+    if np.sign(m0) != np.sign(m1) and np.abs(d) > 3.0 * np.abs(m0):
+        return 3.0 * m0
+    return d
+
+
+@njit(cache=True, error_model="numpy")
+def _pchip_curve(x, y, xs):
+    """The PCHIP interpolant of knots ``x (n,)`` (strictly increasing, n ≥ 2), ``y (n, 2)`` at ``xs (K,)``
+    within [x0, x_{n−1}]: ``(K, 2)``. scipy.interpolate's steps in scipy's order of operations —
+    the knot slopes (``PchipInterpolator._find_derivatives``: the weighted harmonic mean of the
+    neighbouring secants, 0 where they differ in sign or one is 0; :func:`_pchip_edge` at the ends;
+    the secant with two knots), the cubic Hermite coefficients (``CubicHermiteSpline``) and their
+    evaluation on the interval x_i ≤ x < x_{i+1}, the last one closed (``_ppoly.evaluate``)."""
+    n, K = len(x), len(xs)
+    slope = np.zeros((n, 2))
+    for j in range(2):
+        if n == 2:
+            slope[0, j] = slope[1, j] = (y[1, j] - y[0, j]) / (x[1] - x[0])
+            continue
+        for k in range(1, n - 1):
+            h0, h1 = x[k] - x[k - 1], x[k + 1] - x[k]
+            m0, m1 = (y[k, j] - y[k - 1, j]) / h0, (y[k + 1, j] - y[k, j]) / h1
+            if not (np.sign(m1) != np.sign(m0) or m1 == 0 or m0 == 0):
+                w1, w2 = 2 * h1 + h0, h1 + 2 * h0
+                slope[k, j] = 1.0 / ((w1 / m0 + w2 / m1) / (w1 + w2))
+        h0, h1 = x[1] - x[0], x[2] - x[1]
+        slope[0, j] = _pchip_edge(h0, h1, (y[1, j] - y[0, j]) / h0, (y[2, j] - y[1, j]) / h1)
+        h0, h1 = x[n - 1] - x[n - 2], x[n - 2] - x[n - 3]
+        slope[n - 1, j] = _pchip_edge(h0, h1, (y[n - 1, j] - y[n - 2, j]) / h0, (y[n - 2, j] - y[n - 3, j]) / h1)
+    out = np.empty((K, 2))
+    i = 0
+    for q in range(K):
+        v = xs[q]
+        while i < n - 2 and v >= x[i + 1]:  # xs ascend: the interval only moves on
+            i += 1
+        s = v - x[i]
+        dx = x[i + 1] - x[i]
+        for j in range(2):
+            secant = (y[i + 1, j] - y[i, j]) / dx
+            t = (slope[i, j] + slope[i + 1, j] - 2 * secant) / dx
+            c0, c1 = t / dx, (secant - slope[i, j]) / dx - t
+            z = s * s
+            out[q, j] = 0.0 + y[i, j] + slope[i, j] * s + c1 * z + c0 * (z * s)
+    return out
 
 
 def path_headings(path: np.ndarray) -> np.ndarray:
