@@ -10,6 +10,13 @@ lane validity, the batched rollout checked against the actors as it goes, and th
 The loop makes the same call (``rollout_to_collision``) once per candidate: each candidate stops at its
 first collision either way, so the ratio is what batching alone buys.
 
+Two scenes, so that the ratio is not that of one layout: in ``blocked`` (the headline numbers) cars
+stand every 10 m from 45 m behind to 45 m ahead in lanes 0, 1 and 3, so every candidate collides,
+between frames 7 and 23, and Alg. 2 falls back to nominal braking; ``solvable`` (the ``*_solvable``
+numbers) keeps lane 1 clear from 15 m behind to 45 m ahead, so Alg. 2 finds its 2.8 m shift at 0.5 v
+and its 7 collision-free candidates run all 50 frames — more compiled work per candidate, which the
+loop's per-call overhead hides less: the ratio is lower there.
+
     python benchmarks/rollout.py
 """
 
@@ -32,13 +39,21 @@ START = 100.0  # route start [m]
 N_ACTORS = 30
 
 
-def benchmark_world():
+#: Background cars (lane, position relative to the ego [m]) — 29 of them, plus the crashed car: 30 actors.
+SLOTS = {
+    "blocked": ([(lane, s) for lane in (0, 1, 3) for s in np.arange(-45.0, 46.0, 10.0)])[:N_ACTORS - 1],
+    "solvable": [(lane, s) for lane in (0, 3) for s in np.arange(-45.0, 46.0, 10.0)]
+    + [(1, s) for s in (-45.0, -35.0, -25.0, 45.0)] + [(2, -40.0), (2, -25.0), (2, 45.0), (1, -15.0), (2, 35.0)],
+}
+
+
+def benchmark_world(scene: str = "blocked"):
     net, junction = networks.straight_road(4, 600.0, 4.0, 15.0)
     b = SceneBuilder(net, junction, 0, Variant())
     b.static(("a", "b", 2), START + 18.0, 1.0, 4.6, 2.0, label="crashed_car", heading_offset=np.radians(45))
     rng = np.random.default_rng(0)
-    slots = [(lane, s) for lane in (0, 1, 3) for s in np.arange(-45.0, 46.0, 10.0)] + [(2, -40.0), (2, -25.0), (2, 45.0)]
-    for lane, s in slots[:N_ACTORS - 1]:
+    assert len(SLOTS[scene]) == N_ACTORS - 1, scene
+    for lane, s in SLOTS[scene]:
         b.vehicle(("a", "b", lane), START + s + rng.uniform(-1.0, 1.0), float(rng.uniform(12.0, 16.0)), lane_change=False)
     return b.build([RouteLeg(("a", "b", 2), START, START + 200.0)], 15.0, SceneMeta("bench", "base", 0, "-"))
 
@@ -52,9 +67,9 @@ def median_ms(fn, repeat: int) -> float:
     return 1e3 * float(np.median(times))
 
 
-def main() -> dict:
-    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
-    world = benchmark_world()
+def measure(scene: str) -> dict:
+    """Batched and looped evaluation, one replanning step and one ``act`` on ``scene`` (:data:`SLOTS`)."""
+    world = benchmark_world(scene)
     expert = RogExpert(fov_alignment=False, rog_config=RogConfig(speed_factors=(0.5, 0.25, 0.0)))
     expert.reset(world)
     plan = expert.plan(world)
@@ -82,6 +97,7 @@ def main() -> dict:
         "candidates": len(cands),
         "frames": expert.config.plan_horizon,
         "actors": len(actors),
+        "collision_free_candidates": int((batch[2] < 0).sum()),
         "batched_ms": round(batched_ms, 3),
         "loop_ms": round(loop_ms, 3),
         "ratio": round(loop_ms / batched_ms, 1),
@@ -91,8 +107,15 @@ def main() -> dict:
         "replan_success": replan.success,
         "offset_m": replan.offset_m,
         "replan_speed_mps": replan.v_target,
-        "targets": {"ratio": ">= 20", "replan_step_ms": "<= 5"},
     }
+
+
+def main() -> dict:
+    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
+    result = measure("blocked")
+    result.update({f"{key}_solvable": value for key, value in measure("solvable").items() if key not in ("candidates", "frames", "actors")})
+    result["targets"] = {"ratio": ">= 20", "replan_step_ms": "<= 5"}
+    return result
 
 
 if __name__ == "__main__":
