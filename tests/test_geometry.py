@@ -367,3 +367,8 @@ def test_pchip_resample_keeps_the_points_and_a_monotone_plan_monotone():
     assert np.all(np.diff(path[:, 0]) >= -1e-12) and np.all(np.diff(path[:, 1]) >= -1e-12)
     assert path[:, 0].max() <= 7.3 + 1e-9 and path[:, 1].min() >= -1e-12
     assert np.min(np.linalg.norm(path[:, None] - pts[None], axis=-1), axis=0).max() < 0.1
+
+
+def test_pchip_resample_refuses_non_finite_waypoints():
+    with pytest.raises(ValueError, match="finite"):
+        pchip_resample(np.array([[0.0, 0.0], [1.0, 0.2], [np.inf, 3.0], [4.0, 5.0]]))

@@ -442,6 +442,8 @@ def pchip_resample(points: np.ndarray, spacing: float = 0.1) -> np.ndarray:
     if len(points) < 2:
         return np.repeat(points[:1], 2, axis=0)
     cum = arc_length(points)
+    if not np.isfinite(cum[-1]):  # as scipy's interpolator refused them
+        raise ValueError(f"pchip_resample: waypoints must be finite, got {points.tolist()}")
     fine = _pchip_curve(cum, points, np.linspace(0.0, cum[-1], max(2, int(cum[-1] / 0.05) + 2)))
     return resample_path(fine, spacing)
 
