@@ -6,6 +6,10 @@ frame at most the world's own step cost (overhead ratio ≤ 1×). ``rollout_shar
 ``act`` spent in rollouts (PDM-Lite's per-frame forecast, ``ego_rollout``, and RoG's candidates,
 ``rollout_to_collision``), timed where the experts call them.
 
+Compilation is not timed: where numba compiled a kernel during the pass (the first run after a
+checkout or an edit of a compiled module, when the kernels are not cached yet: ~11 s in the first
+route), the pass runs again, and ``compiled_in_first_pass`` names what it compiled.
+
     python benchmarks/expert_overhead.py
 """
 
@@ -19,6 +23,7 @@ import rogctl.core.expert.pdm_lite as pdm_lite_module
 import rogctl.core.expert.rog as rog_module
 from rogctl.core import rollout
 from rogctl.core.allocator import tune_malloc
+from rogctl.core.compile_cache import compilations
 from rogctl.core.driver import make_driver
 from rogctl.core.sim.benchmarks import benchmark_routes, build_route_world
 from rogctl.profiles import load_profile
@@ -52,14 +57,8 @@ def timed_rollouts():
             setattr(module, name, getattr(rollout, name))
 
 
-def main() -> dict:
-    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
-    profile = load_profile("quick")
-    seen, specs = set(), []
-    for spec in benchmark_routes("id", profile):
-        if spec.scenario not in seen:
-            seen.add(spec.scenario)
-            specs.append(spec)
+def drive(specs) -> dict:
+    """One timed pass: the RoG expert drives every route of ``specs``."""
     act_s = step_s = 0.0
     frames = 0
     per_type = {}
@@ -93,6 +92,21 @@ def main() -> dict:
         "target_overhead_ratio": 1.0,
         "per_type": per_type,
     }
+
+
+def main() -> dict:
+    tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
+    profile = load_profile("quick")
+    seen, specs = set(), []
+    for spec in benchmark_routes("id", profile):
+        if spec.scenario not in seen:
+            seen.add(spec.scenario)
+            specs.append(spec)
+    with compilations() as compiled:
+        result = drive(specs)
+    if compiled:  # it timed numba's compiler: again, from the cache it just filled
+        result = drive(specs)
+    return {**result, "compiled_in_first_pass": compiled}
 
 
 if __name__ == "__main__":

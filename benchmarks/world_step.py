@@ -4,7 +4,9 @@ Raw: ``highway-v0`` with 50 vehicles at 20 Hz (simulation = policy frequency), s
 action — what a user of highway-env pays per frame (IDM neighbour search, O(n²) collisions, lane
 scans, the pandas Kinematics observation). World: the same road network and 50 IDM/MOBIL vehicles at
 the same initial states, stepped by rogctl's World with a constant ego control. Both run in this
-process one after the other; the ratio is what matters.
+process one after the other; the ratio is what matters. Before the timed World run, an identical copy
+drives the same frames untimed, so that numba's kernels are loaded — or compiled, where none are cached
+yet — outside the timing (``compiled_while_timed`` lists any that still compiled in it).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from rogctl.core.allocator import tune_malloc
+from rogctl.core.compile_cache import compilations
 from rogctl.core.sim.actors import NpcVehicle
 from rogctl.core.sim.lean_import import register_highway_env_gym_envs
 from rogctl.core.sim.road import FastRoad
@@ -74,9 +77,14 @@ def main() -> dict:
     warnings.filterwarnings("ignore")
     env = make_raw()
     world = make_world(env)  # built from the same initial scene before the raw env moves
+    # An identical copy drives the same frames untimed first: numba loads its kernels there — or compiles
+    # them, where they are not cached yet (after a checkout or an edit of a compiled module).
+    world_fps(make_world(env))
     raw = raw_fps(env)
-    ours = world_fps(world)
-    result = {"vehicles": VEHICLES, "frames": FRAMES, "raw_highway_env_fps": round(raw, 1), "world_fps": round(ours, 1), "ratio": round(ours / raw, 2), "target_ratio": 3.0}
+    with compilations() as compiled:
+        ours = world_fps(world)
+    result = {"vehicles": VEHICLES, "frames": FRAMES, "raw_highway_env_fps": round(raw, 1), "world_fps": round(ours, 1), "ratio": round(ours / raw, 2), "target_ratio": 3.0,
+              "compiled_while_timed": compiled}  # fmt: skip
     return result
 
 

@@ -96,3 +96,23 @@ def test_an_edit_of_a_callee_in_another_module_is_compiled_not_loaded_stale(tmp_
     assert _probe(root) == before  # back to the first version: its directory again
     versions = sorted(p.name for p in (root / "rogctl" / "core" / "__pycache__" / "numba").iterdir())
     assert len(versions) == 2 and all(v.startswith(PREFIX) for v in versions)
+
+
+def test_compilations_names_what_numba_compiles_in_the_block_and_not_what_it_has():
+    from numba import njit
+
+    from rogctl.core.compile_cache import compilations
+
+    @njit  # not cached: compiled on its first call in this process
+    def twice(x):
+        return 2 * x
+
+    with compilations() as compiled:
+        assert twice(2) == 4
+    assert compiled == ["test_compilations_names_what_numba_compiles_in_the_block_and_not_what_it_has.<locals>.twice"]
+    with compilations() as again:
+        assert twice(3) == 6  # the int signature is compiled now
+    assert again == []
+    with compilations() as other:
+        assert twice(1.5) == 3.0  # a new signature compiles again
+    assert len(other) == 1

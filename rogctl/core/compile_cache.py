@@ -30,6 +30,7 @@ import os
 import shutil
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 CORE_DIR = Path(__file__).resolve().parent
@@ -100,3 +101,17 @@ def use_versioned_cache(environ=os.environ, core_dir: Path = CORE_DIR) -> Path |
         config.CACHE_DIR = str(directory)
     prune(directory.parent, directory)
     return directory
+
+
+@contextmanager
+def compilations():
+    """Yields a list that, once the block is over, holds the names of the functions numba compiled in it
+    — compiled, not loaded from its cache: the first process after a checkout or an edit of a compiled
+    module compiles every kernel it meets (~11 s for one route's), and a benchmark that timed that
+    timed the compiler (``benchmarks/expert_overhead.py`` runs again when this is not empty)."""
+    from numba.core import event
+
+    names: list[str] = []
+    with event.install_recorder("numba:compile") as recorder:
+        yield names
+    names.extend(sorted({ev.data["dispatcher"].py_func.__qualname__ for _, ev in recorder.buffer if ev.is_start}))
