@@ -754,3 +754,52 @@ def test_a_profiles_long_routes_are_at_least_ten_id_routes_long(profile):
     id_m = np.mean([build_route_world(s).route.length_m for s in benchmark_routes("id", p)])
     for spec in benchmark_routes("long", p)[:2]:
         assert build_route_world(spec).route.length_m >= 10.0 * id_m
+
+
+NETWORKS = None
+
+
+def _networks():
+    global NETWORKS
+    if NETWORKS is None:
+        from rogctl.core.sim import networks
+
+        NETWORKS = [networks.straight_road(3, 300.0)[0], networks.merge_road()[0], networks.intersection()[0], networks.roundabout()[0]]
+    return NETWORKS
+
+
+@given(net=st.integers(0, 3), pick=st.integers(0, 10**6), s=st.floats(-0.5, 2.0), lat=st.floats(-12.0, 12.0),
+       heading=st.floats(-4.0, 4.0), far=st.floats(-300.0, 300.0))  # fmt: skip
+@settings(max_examples=400, deadline=None)
+def test_closest_lane_is_highway_envs_get_closest_lane_index(net, pick, s, lat, heading, far):
+    """The float scan of every lane (a vehicle past the end of the road network is in no lane) picks the
+    lane highway-env's ``get_closest_lane_index`` picks — near lanes, far off them, past their ends, at
+    any heading, on straight, sine (merge ramp) and circular (roundabout, junction) lanes."""
+    from rogctl.core.sim.lanes import LaneLocator
+
+    network = _networks()[net]
+    lanes = [lane for to in network.graph.values() for ls in to.values() for lane in ls]
+    lane = lanes[pick % len(lanes)]
+    xy = lane.position(s * lane.length, lat) + np.array([far, 0.3 * far])
+    assert LaneLocator(network).closest(xy, heading) == network.get_closest_lane_index(xy, heading)
+
+
+def test_a_car_past_the_road_end_keeps_the_lane_highway_env_gives_it():
+    """The merge route's traffic drives past the end of the road: there it is in no lane and its lane comes
+    from the scan of every lane, highway-env's pick (here: the last lane it drove on)."""
+    from rogctl.core.sim.lanes import LaneLocator
+
+    network = _networks()[1]
+    locator = LaneLocator(network)
+    checked = 0
+    for _from, to_dict in network.graph.items():
+        for _to, lanes in to_dict.items():
+            if network.graph.get(_to):
+                continue  # not a road end
+            for i, lane in enumerate(lanes):
+                for ahead in (1.0, 40.0, 400.0):
+                    xy = lane.position(lane.length + ahead, 0.3)
+                    heading = float(lane.heading_at(lane.length))
+                    assert locator.locate(xy, heading, (_from, _to, i)) == network.get_closest_lane_index(xy, heading) == (_from, _to, i)
+                    checked += 1
+    assert checked >= 3

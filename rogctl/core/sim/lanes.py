@@ -158,6 +158,7 @@ class LaneLocator:
     def __init__(self, network: RoadNetwork):
         self.network = network
         self._nearby: dict[LaneIndex, list[LaneIndex]] = {}
+        self._lanes: list[tuple[LaneIndex, AbstractLane]] | None = None
 
     def _candidates(self, index: LaneIndex) -> list[LaneIndex]:
         if index not in self._nearby:
@@ -173,6 +174,30 @@ class LaneLocator:
         s, lat = local_xy(lane, *position.tolist())
         return 0.0 <= s < lane.length and abs(lat) <= lane.width_at(s) / 2
 
+    def closest(self, position: np.ndarray, heading: float) -> LaneIndex:
+        """``RoadNetwork.get_closest_lane_index(position, heading)``: the lane of least
+        ``lane.distance_with_heading`` — |lateral| + the distance past either end + |heading error| —,
+        the first of the network's order on a tie; on floats (:func:`local_xy`), the same sum in the same
+        order. A vehicle that drove past the end of the road network is in no lane and so was scanned
+        for every frame: 13 scans of 9 lanes a frame on the merge route once its traffic has left the
+        road, ~0.1 ms each through highway-env's numpy calls on 2-vectors, a fifth of the world step."""
+        if heading is None:  # highway-env's plain distance then
+            return self.network.get_closest_lane_index(position, heading)
+        if self._lanes is None:
+            graph = self.network.graph
+            self._lanes = [((_from, _to, i), lane) for _from, to_dict in graph.items() for _to, lanes in to_dict.items() for i, lane in enumerate(lanes)]
+        x, y = position.tolist()
+        best, best_d = None, math.inf
+        for index, lane in self._lanes:
+            s, r = local_xy(lane, x, y)
+            angle = abs(utils.wrap_to_pi(heading - lane.heading_at(s)))
+            d = abs(r) + max(s - lane.length, 0) + max(0 - s, 0) + 1.0 * angle
+            if d != d:  # NaN: np.argmin's pick
+                return index
+            if d < best_d or best is None:
+                best, best_d = index, d
+        return best
+
     def locate(self, position: np.ndarray, heading: float, current: LaneIndex | None) -> LaneIndex:
         if current is not None:
             if self._inside(self.network.get_lane(current), position):
@@ -180,4 +205,4 @@ class LaneLocator:
             for index in self._candidates(current):
                 if self._inside(self.network.get_lane(index), position):
                     return index
-        return self.network.get_closest_lane_index(position, heading)
+        return self.closest(position, heading)
