@@ -83,8 +83,15 @@ def main() -> dict:
     raw = raw_fps(env)
     with compilations() as compiled:
         ours = world_fps(world)
-    result = {"vehicles": VEHICLES, "frames": FRAMES, "raw_highway_env_fps": round(raw, 1), "world_fps": round(ours, 1), "ratio": round(ours / raw, 2), "target_ratio": 3.0,
-              "compiled_while_timed": compiled}  # fmt: skip
+    result = {
+        "vehicles": VEHICLES,
+        "frames": FRAMES,
+        "raw_highway_env_fps": round(raw, 1),
+        "world_fps": round(ours, 1),
+        "ratio": round(ours / raw, 2),
+        "target_ratio": 3.0,
+        "compiled_while_timed": compiled,
+    }
     return result
 
 

@@ -358,8 +358,9 @@ def test_pchip_resample_is_scipys_pchip_curve_bit_for_bit(n, shape, spacing, see
 
 
 def test_pchip_resample_keeps_the_points_and_a_monotone_plan_monotone():
-    """Through every waypoint (to within the spacing: the samples stop short of the end), at the given spacing, and no overshoot on a plan that only moves forward
-    and left (PCHIP's reason to be: a cubic spline would swing past a sharp turn)."""
+    """Through every waypoint (to within the spacing: the samples stop short of the end), at the given
+    spacing, and no overshoot on a plan that only moves forward and left (PCHIP's reason to be: a cubic
+    spline would swing past a sharp turn)."""
     pts = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0], [6.0, 0.1], [7.0, 3.0], [7.2, 6.0], [7.3, 9.0]])
     path = pchip_resample(pts, 0.1)
     seg = np.linalg.norm(np.diff(path, axis=0), axis=-1)
