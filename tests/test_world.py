@@ -598,14 +598,14 @@ def test_scene_with_float_vehicles_drives_like_highway_env(monkeypatch):
     assert np.abs(ours.speed - theirs.speed).max() < 1e-6 and len(ours) > 20
 
 
-def _all_lanes():
+def _networks():
     from rogctl.core.sim import networks
 
-    nets = [networks.straight_road(3, 300.0)[0], networks.merge_road()[0], networks.intersection()[0], networks.roundabout()[0]]
-    return [lane for net in nets for to in net.graph.values() for lanes in to.values() for lane in lanes]
+    return [networks.straight_road(3, 300.0)[0], networks.merge_road()[0], networks.intersection()[0], networks.roundabout()[0]]
 
 
-LANES = _all_lanes()  # straight, sine and circular lanes
+NETWORKS = _networks()  # a straight road, the merge (sine ramp), the junction and the roundabout
+LANES = [lane for net in NETWORKS for to in net.graph.values() for lanes in to.values() for lane in lanes]  # straight, sine, circular
 
 
 @given(pick=st.integers(0, 10**6), s=st.floats(-0.2, 1.2), lat=st.floats(-8.0, 8.0), dx=st.floats(-1e3, 1e3), far=st.booleans())
@@ -756,18 +756,6 @@ def test_a_profiles_long_routes_are_at_least_ten_id_routes_long(profile):
         assert build_route_world(spec).route.length_m >= 10.0 * id_m
 
 
-NETWORKS = None
-
-
-def _networks():
-    global NETWORKS
-    if NETWORKS is None:
-        from rogctl.core.sim import networks
-
-        NETWORKS = [networks.straight_road(3, 300.0)[0], networks.merge_road()[0], networks.intersection()[0], networks.roundabout()[0]]
-    return NETWORKS
-
-
 @given(net=st.integers(0, 3), pick=st.integers(0, 10**6), s=st.floats(-0.5, 2.0), lat=st.floats(-12.0, 12.0),
        heading=st.floats(-4.0, 4.0), far=st.floats(-300.0, 300.0))  # fmt: skip
 @settings(max_examples=400, deadline=None)
@@ -777,7 +765,7 @@ def test_closest_lane_is_highway_envs_get_closest_lane_index(net, pick, s, lat, 
     any heading, on straight, sine (merge ramp) and circular (roundabout, junction) lanes."""
     from rogctl.core.sim.lanes import LaneLocator
 
-    network = _networks()[net]
+    network = NETWORKS[net]
     lanes = [lane for to in network.graph.values() for ls in to.values() for lane in ls]
     lane = lanes[pick % len(lanes)]
     xy = lane.position(s * lane.length, lat) + np.array([far, 0.3 * far])
@@ -789,7 +777,7 @@ def test_a_car_past_the_road_end_keeps_the_lane_highway_env_gives_it():
     from the scan of every lane, highway-env's pick (here: the last lane it drove on)."""
     from rogctl.core.sim.lanes import LaneLocator
 
-    network = _networks()[1]
+    network = NETWORKS[1]
     locator = LaneLocator(network)
     checked = 0
     for _from, to_dict in network.graph.items():

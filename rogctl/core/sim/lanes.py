@@ -181,8 +181,6 @@ class LaneLocator:
         order. A vehicle that drove past the end of the road network is in no lane and so was scanned
         for every frame: 13 scans of 9 lanes a frame on the merge route once its traffic has left the
         road, ~0.1 ms each through highway-env's numpy calls on 2-vectors, a fifth of the world step."""
-        if heading is None:  # highway-env's plain distance then
-            return self.network.get_closest_lane_index(position, heading)
         if self._lanes is None:
             graph = self.network.graph
             self._lanes = [((_from, _to, i), lane) for _from, to_dict in graph.items() for _to, lanes in to_dict.items() for i, lane in enumerate(lanes)]
