@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rogctl.core.expert import PDMLiteConfig, PDMLiteExpert, RogExpert, make_expert
 from rogctl.core.expert.pdm_lite import idm_target_speed
@@ -110,6 +114,54 @@ def test_idm_target_speed_never_exceeds_the_speed_that_stops_s0_short_at_the_cap
     uncapped = idm_target_speed(14.0, 20.0, gaps, leads, 4.0, 0.25, off)
     assert capped[0] == pytest.approx(np.sqrt(2.0 * 3.72 * 26.0)) and capped[0] < uncapped[0]
     np.testing.assert_array_equal(capped[1:], uncapped[1:])
+
+
+def _idm_reference(v, v_desired, gap, lead, s0, headway, cfg):
+    """IDM's RK4 target speed for one leader, on Python floats: what the compiled kernel must reproduce
+    bit for bit (δ through ``pow``, the square as a product)."""
+    if v_desired < 1e-3:
+        return 0.0
+    a = cfg.idm_accel_mps2
+    b = cfg.idm_brake_fast_mps2 if v > cfg.idm_brake_switch_mps else cfg.idm_brake_slow_mps2
+    sqrt_ab = 2.0 * math.sqrt(a * b)
+
+    def accel(t, x, vel):
+        ratio = (s0 + vel * headway + vel * (vel - lead) / sqrt_ab) / max(gap + t * lead - x, cfg.idm_min_gap_m)
+        return a * (1.0 - (vel / v_desired) ** cfg.idm_exponent - ratio * ratio)
+
+    steps = max(1, round(cfg.idm_t_bound_s / 0.05))
+    h = cfg.idm_t_bound_s / steps
+    t, x, vel = 0.0, 0.0, v
+    for _ in range(steps):
+        k1x, k1v = vel, accel(t, x, vel)
+        k2x = max(vel + h / 2 * k1v, 0.0)
+        k2v = accel(t + h / 2, x + h / 2 * k1x, k2x)
+        k3x = max(vel + h / 2 * k2v, 0.0)
+        k3v = accel(t + h / 2, x + h / 2 * k2x, k3x)
+        k4x = max(vel + h * k3v, 0.0)
+        k4v = accel(t + h, x + h * k3x, k4x)
+        x = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        vel = max(vel + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v), 0.0)
+        t += h
+    cap = cfg.idm_stop_decel_mps2
+    return min(vel, max(lead, 0.0) + math.sqrt(2.0 * cap * max(gap - s0, 0.0))) if cap > 0.0 else vel
+
+
+speeds_mps = st.floats(0.0, 25.0, allow_nan=False)
+leaders = st.tuples(st.floats(-3.0, 80.0, allow_nan=False), st.floats(-1.0, 20.0, allow_nan=False))
+
+
+@settings(max_examples=300, deadline=None)
+@given(v=speeds_mps, v_desired=speeds_mps, cars=st.lists(leaders, min_size=1, max_size=4), light=st.booleans(), cap=st.sampled_from([0.0, 3.72]))
+def test_compiled_idm_target_speed_is_the_float_integration_bit_for_bit(v, v_desired, cars, light, cap):
+    """Each leader of a call gets the speed the float RK4 gives it alone (vehicle and red-light IDM
+    parameters, with and without the stopping-speed cap); it fails if a power became a product."""
+    cfg = PDMLiteConfig(idm_stop_decel_mps2=cap)
+    s0, headway = (cfg.idm_light_s0_m, cfg.idm_light_headway_s) if light else (cfg.idm_vehicle_s0_m, cfg.idm_vehicle_headway_s)
+    gaps, leads = (np.array(c, dtype=np.float64) for c in zip(*cars))
+    got = idm_target_speed(v, v_desired, gaps, leads, s0, headway, cfg)
+    want = [_idm_reference(v, v_desired, g, lead, s0, headway, cfg) for g, lead in cars]
+    assert got.tolist() == want
 
 
 @pytest.mark.parametrize("name", ["pdm_lite", "rog"])

@@ -41,6 +41,7 @@ from rogctl.core.control import ControllerState, DrivingController
 from rogctl.core.driver import DriverOutput
 from rogctl.core.expert.config import PDMLiteConfig
 from rogctl.core.geometry import Box, PathTable, arc_length, as_complex, boxes_overlap, to_local, wrap_angle
+from rogctl.core.idm import idm_speeds
 from rogctl.core.kinematics import DT_S, State
 from rogctl.core.rollout import (
     EgoRollout,
@@ -72,63 +73,21 @@ def idm_target_speed(
     ``s* = s0 + v·T + v·(v − v_lead) / (2√(a·b))``, ``dv/dt = a·(1 − (v/v_des)^δ − (s*/s)²)`` with the
     gap ``s = max(0.1, gap + t·v_lead − x)`` closing as the ego advances ``x``, integrated over
     ``idm_t_bound_s`` (PDM-Lite: RK45 to ``idm_t_bound``; here classical RK4, one step per frame). Clipped
-    at 0, and capped at :func:`stopping_speed` (``idm_stop_decel_mps2``; ours, see PDMLiteConfig). The
-    integration is plain arithmetic: with one leader — the usual case, and always for a red light — it
-    runs on Python floats, ten times cheaper than numpy calls on length-1 arrays."""
-    gap_m = np.asarray(gap_m, dtype=np.float64)
-    v_lead = np.asarray(v_lead, dtype=np.float64)
+    at 0, and capped at :func:`~rogctl.core.idm.stopping_speed` (``idm_stop_decel_mps2``; ours, see
+    PDMLiteConfig). Compiled (:func:`~rogctl.core.idm.idm_speeds`): its 40 RK4 stages took ~45 µs a
+    call on Python floats and ~0.6–1 ms on numpy arrays of several leaders, 6 % of a RoG-Expert
+    route's time (now ~5 µs either way)."""
+    gap_m = np.ascontiguousarray(gap_m, dtype=np.float64).reshape(-1)
+    v_lead = np.ascontiguousarray(v_lead, dtype=np.float64).reshape(-1)
     if v_desired < 1e-3:
         return np.zeros_like(gap_m)
     a = config.idm_accel_mps2
     b = config.idm_brake_fast_mps2 if v > config.idm_brake_switch_mps else config.idm_brake_slow_mps2
-    args = (float(v), float(v_desired), s0_m, headway_s, a, 2.0 * float(np.sqrt(a * b)), config)
-    cap = config.idm_stop_decel_mps2
-    if len(gap_m) == 1:
-        gap, lead = float(gap_m[0]), float(v_lead[0])
-        speed = _idm_speed_after(gap, lead, *args, maximum=max)
-        if cap > 0.0:
-            speed = min(speed, stopping_speed(gap, lead, s0_m, cap, maximum=max, sqrt=math.sqrt))
-        return np.array([speed])
-    speed = _idm_speed_after(gap_m, v_lead, *args, maximum=np.maximum)
-    return np.minimum(speed, stopping_speed(gap_m, v_lead, s0_m, cap)) if cap > 0.0 else speed
-
-
-def stopping_speed(gap_m, v_lead, s0_m: float, decel_mps2: float, maximum=np.maximum, sqrt=np.sqrt):
-    """The highest speed [m/s] from which braking at ``decel_mps2`` sheds the speed difference to a leader
-    driving ``v_lead`` before the gap closes to ``s0_m``: v_lead + √(2·b·(gap − s0)) — for a red light
-    (v_lead = 0), the speed that still stops s0 short of it (PDMLiteConfig.idm_stop_decel_mps2).
-    ``(K,)`` arrays, or Python floats with ``maximum=max, sqrt=math.sqrt`` (as :func:`_idm_speed_after`)."""
-    return maximum(v_lead, 0.0) + sqrt(2.0 * decel_mps2 * maximum(gap_m - s0_m, 0.0))
-
-
-def _idm_speed_after(gap_m, v_lead, v: float, v_desired: float, s0_m: float, headway_s: float, a: float, sqrt_ab: float, config, maximum):
-    """The RK4 integration of :func:`idm_target_speed` for leaders at ``gap_m`` driving ``v_lead``: Python
-    floats with ``maximum=max``, ``(K,)`` arrays with ``maximum=np.maximum``."""
-    min_gap, exponent = config.idm_min_gap_m, config.idm_exponent
-
-    def floor0(x):
-        return maximum(x, 0.0)
-
-    def deriv(t, x, vel):
-        s_star = s0_m + vel * headway_s + vel * (vel - v_lead) / sqrt_ab
-        s = maximum(gap_m + t * v_lead - x, min_gap)
-        return vel, a * (1.0 - (vel / v_desired) ** exponent - (s_star / s) ** 2)
-
     steps = max(1, int(round(config.idm_t_bound_s / DT_S)))
-    h = config.idm_t_bound_s / steps
-    t, x, vel = 0.0, 0.0 * gap_m, 0.0 * gap_m + v
-    # Classical RK4, one step per frame of the horizon, with the speed held at ≥ 0 in every stage: at a
-    # gap near 0.1 m IDM asks for ~10⁴ m/s², and an unclamped explicit stage overshoots to a large
-    # negative speed whose (v/v_des)^4 term then flips the result positive.
-    for _ in range(steps):
-        k1x, k1v = deriv(t, x, vel)
-        k2x, k2v = deriv(t + h / 2, x + h / 2 * k1x, floor0(vel + h / 2 * k1v))
-        k3x, k3v = deriv(t + h / 2, x + h / 2 * k2x, floor0(vel + h / 2 * k2v))
-        k4x, k4v = deriv(t + h, x + h * k3x, floor0(vel + h * k3v))
-        x = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
-        vel = floor0(vel + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
-        t += h
-    return vel
+    return idm_speeds(
+        gap_m, v_lead, float(v), float(v_desired), float(s0_m), float(headway_s), float(a), 2.0 * math.sqrt(a * b),
+        float(config.idm_min_gap_m), float(config.idm_exponent), steps, config.idm_t_bound_s / steps, float(config.idm_stop_decel_mps2),
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
