@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from rogctl.core.geometry import make_boxes
+from rogctl.core.geometry import Box, boxes_overlap, make_boxes, wrap_angle
 from rogctl.core.kinematics import EGO_PARAMS
 from rogctl.core.sim.actors import ActorArrays, ActorKind
 from rogctl.core.ttc import nuplan_ttc, rttc_from_frame
@@ -72,3 +74,45 @@ def test_crossing_actor_counts_only_inside_a_junction():
 
 def test_no_actors():
     assert nuplan_ttc(np.array([0.0, 0.0, 0.0, 10.0]), EGO_SIZE, ActorArrays.empty(), in_junction=False) == np.inf
+
+
+def _all_pairs_ttc(ego, ego_size, a, in_junction):
+    """nuPlan TTC with every (time, actor) pair tested at once in numpy (boxes_overlap): the reference
+    for the compiled first-overlap search."""
+    v, yaw = ego[3], ego[2]
+    if v <= 5e-3 or len(a) == 0:
+        return np.inf
+    rel = a.xy - ego[None, :2]
+    ahead = np.abs(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - yaw)) < np.radians(150.0 if in_junction else 30.0)
+    if not ahead.any():
+        return np.inf
+    a = a.select(ahead)
+    times = np.arange(1, 31) * 0.1
+    ego_xy = ego[:2] + v * times[:, None] * np.array([np.cos(yaw), np.sin(yaw)])
+    ego_boxes = make_boxes(ego_xy, np.full(len(times), yaw), *ego_size)
+    actor_xy = a.xy[None] + times[:, None, None] * a.velocity[None]
+    actor_boxes = make_boxes(actor_xy, a.yaw[None], a.boxes[None, :, Box.LENGTH], a.boxes[None, :, Box.WIDTH])
+    hit = boxes_overlap(ego_boxes[:, None], actor_boxes).any(1)
+    return float(times[hit.argmax()]) if hit.any() else np.inf
+
+
+scene_actor = st.tuples(
+    st.floats(-10.0, 60.0), st.floats(-12.0, 12.0), st.floats(-np.pi, np.pi), st.floats(0.0, 20.0),  # x, y, yaw, speed
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(rows=st.lists(scene_actor, max_size=12), speed=st.floats(0.0, 20.0), yaw=st.floats(-np.pi, np.pi), junction=st.booleans())
+def test_nuplan_ttc_is_the_first_time_any_projected_pair_overlaps(rows, speed, yaw, junction):
+    """The compiled search that stops at the first overlapping time gives the TTC of testing all 30 × N
+    projected pairs (scenes of up to 12 cars around an ego at any heading, in and out of junctions)."""
+    ego = np.array([1.0, -2.0, yaw, speed])
+    a = actors(rows) if rows else ActorArrays.empty()
+    # the cars are placed in the ego's frame, so that many of them are ahead of it
+    if rows:
+        c, s = np.cos(yaw), np.sin(yaw)
+        b = a.boxes.copy()
+        b[:, 0], b[:, 1] = ego[0] + c * a.boxes[:, 0] - s * a.boxes[:, 1], ego[1] + s * a.boxes[:, 0] + c * a.boxes[:, 1]
+        b[:, Box.YAW] = wrap_angle(a.boxes[:, Box.YAW] + yaw)
+        a = ActorArrays(a.ids, a.kind, b, a.speed, a.accel, a.steering, a.lane_changing)
+    assert nuplan_ttc(ego, EGO_SIZE, a, in_junction=junction) == _all_pairs_ttc(ego, EGO_SIZE, a, junction)

@@ -37,7 +37,7 @@ CORE_DIR = Path(__file__).resolve().parent
 
 #: The modules under rogctl/core that define ``@njit(cache=True)`` functions (tests/test_compile_cache.py
 #: checks that the list is complete).
-COMPILED_MODULES = ("control.py", "geometry.py", "idm.py", "kinematics.py", "rollout.py")
+COMPILED_MODULES = ("control.py", "geometry.py", "idm.py", "kinematics.py", "rollout.py", "ttc.py")
 
 PREFIX = "rogctl-"  # a cache directory is PREFIX + the sources' key
 KEEP = 4  # cache directories kept: the current one and the most recently used others

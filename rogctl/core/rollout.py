@@ -478,7 +478,7 @@ def _actor_reach(boxes, ego_radius):
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_overlaps(dx, dy, reach, cos_e, sin_e, half_length, half_width, box):
+def pair_overlaps(dx, dy, reach, cos_e, sin_e, half_length, half_width, box):
     """The collision check of one (ego, actor) pair: whether the ego box (heading cos/sin ``cos_e,
     sin_e``) and the actor's ``box (5,)`` overlap, centre offset ``dx, dy`` (actor − ego) — their
     bounding circles first (``reach``, :func:`_actor_reach`), then the exact separating-axis test."""
@@ -492,7 +492,7 @@ def _first_overlap(x, y, cos_e, sin_e, boxes, reach, t, half_length, half_width)
     """The first actor of ``boxes (N, H, 5)`` whose box at frame t overlaps the ego box at (x, y) with
     heading cos/sin ``cos_e, sin_e``; −1 if none (the rollout's per-frame check)."""
     for n in range(boxes.shape[0]):
-        if _pair_overlaps(boxes[n, t, 0] - x, boxes[n, t, 1] - y, reach[n, t], cos_e, sin_e, half_length, half_width, boxes[n, t]):
+        if pair_overlaps(boxes[n, t, 0] - x, boxes[n, t, 1] - y, reach[n, t], cos_e, sin_e, half_length, half_width, boxes[n, t]):
             return n
     return -1
 
@@ -500,7 +500,7 @@ def _first_overlap(x, y, cos_e, sin_e, boxes, reach, t, half_length, half_width)
 @njit(cache=True, error_model="numpy")
 def _collision_rows(poses, boxes, half_length, half_width, ego_radius, first, last):
     """The loop of :func:`collision_table`, compiled: per frame, the bounding circle of all candidates
-    discards the actors no candidate can reach; per (candidate, actor) left, :func:`_pair_overlaps`.
+    discards the actors no candidate can reach; per (candidate, actor) left, :func:`pair_overlaps`.
     Writes ``first``/``last`` (B, N)."""
     B, H, N = poses.shape[0], poses.shape[1], boxes.shape[0]
     cos_e, sin_e = np.cos(poses[:, :, 2]), np.sin(poses[:, :, 2])
@@ -513,7 +513,7 @@ def _collision_rows(poses, boxes, half_length, half_width, ego_radius, first, la
             if (box[0] - cx) ** 2 + (box[1] - cy) ** 2 > (spread + reach[n, t]) ** 2:
                 continue
             for b in range(B):
-                if _pair_overlaps(box[0] - poses[b, t, 0], box[1] - poses[b, t, 1], reach[n, t], cos_e[b, t], sin_e[b, t], half_length, half_width, box):
+                if pair_overlaps(box[0] - poses[b, t, 0], box[1] - poses[b, t, 1], reach[n, t], cos_e[b, t], sin_e[b, t], half_length, half_width, box):
                     if first[b, n] < 0:
                         first[b, n] = t
                     last[b, n] = t

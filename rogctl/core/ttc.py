@@ -10,12 +10,15 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from rogctl.core.geometry import Box, boxes_overlap, make_boxes, wrap_angle
+from rogctl.core.geometry import PREFILTER_SLACK_M
 from rogctl.core.kinematics import DT_S, State
+from rogctl.core.rollout import pair_overlaps
 from rogctl.core.sim.actors import ActorArrays
 
 
@@ -60,19 +63,46 @@ def nuplan_ttc(
     v = float(ego_state[State.SPEED])
     if v <= config.stopped_speed_mps or len(actors) == 0:
         return float("inf")
-    yaw = float(ego_state[State.YAW])
-    rel = actors.xy - ego_state[None, :2]
-    bearing = np.abs(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - yaw))
     limit = np.radians(config.junction_angle_deg if in_junction else config.ahead_angle_deg)
-    ahead = bearing < limit
-    if not ahead.any():
-        return float("inf")
-    a = actors.select(ahead)
     times = np.arange(1, int(round(config.horizon_s / config.step_s)) + 1) * config.step_s  # (T,)
-    heading = np.array([np.cos(yaw), np.sin(yaw)])
-    ego_xy = ego_state[:2] + v * times[:, None] * heading  # (T, 2)
-    ego_boxes = make_boxes(ego_xy, np.full(len(times), yaw), ego_size[0], ego_size[1])  # (T, 5)
-    actor_xy = a.xy[None] + times[:, None, None] * a.velocity[None]  # (T, N, 2)
-    actor_boxes = make_boxes(actor_xy, a.yaw[None], a.boxes[None, :, Box.LENGTH], a.boxes[None, :, Box.WIDTH])
-    hit = boxes_overlap(ego_boxes[:, None], actor_boxes).any(1)  # (T,)
-    return float(times[hit.argmax()]) if hit.any() else float("inf")
+    length, width = ego_size
+    k = _first_overlap_time(
+        ego_state, 0.5 * length, 0.5 * width, 0.5 * math.hypot(length, width) + PREFILTER_SLACK_M,
+        np.ascontiguousarray(actors.boxes), np.ascontiguousarray(actors.speed), float(limit), times,
+    )  # fmt: skip
+    return float(times[k]) if k >= 0 else float("inf")
+
+
+@njit(cache=True, error_model="numpy")
+def _first_overlap_time(ego_state, half_length, half_width, ego_radius, boxes, speed, limit, times):
+    """Index into ``times (T,)`` [s] of the first time the ego box (half-extents [m], bounding-circle
+    ``ego_radius`` [m]), moved from ``ego_state (4,)`` at its speed along its heading, overlaps one of
+    the actor ``boxes (N, 5)`` that lie ahead (bearing from the ego within ``limit`` [rad] of its
+    heading), each moved at its ``speed (N,)`` [m/s] along its own heading; −1 if none.
+
+    Each pair goes through the rollouts' collision check (:func:`~rogctl.core.rollout.pair_overlaps`):
+    the bounding circles, then the separating-axis test. The search stops at the first time with an
+    overlap; in numpy, selecting the actors and testing all T × N pairs took 7 % of an evaluated
+    route's time."""
+    x, y, yaw, v = ego_state[0], ego_state[1], ego_state[2], ego_state[3]
+    cos_e, sin_e = np.cos(yaw), np.sin(yaw)
+    ahead = np.empty(boxes.shape[0], dtype=np.int64)
+    n_ahead = 0
+    for n in range(boxes.shape[0]):
+        bearing = abs((np.arctan2(boxes[n, 1] - y, boxes[n, 0] - x) - yaw + np.pi) % (2.0 * np.pi) - np.pi)  # geometry.wrap_angle
+        if bearing < limit:
+            ahead[n_ahead] = n
+            n_ahead += 1
+    moved = np.empty(5)
+    for k in range(len(times)):
+        t = times[k]
+        ego_x, ego_y = x + v * t * cos_e, y + v * t * sin_e
+        for i in range(n_ahead):
+            n = ahead[i]
+            moved[:] = boxes[n]
+            moved[0] = boxes[n, 0] + t * (speed[n] * np.cos(boxes[n, 4]))
+            moved[1] = boxes[n, 1] + t * (speed[n] * np.sin(boxes[n, 4]))
+            reach = ego_radius + 0.5 * np.sqrt(moved[2] * moved[2] + moved[3] * moved[3])
+            if pair_overlaps(moved[0] - ego_x, moved[1] - ego_y, reach, cos_e, sin_e, half_length, half_width, moved):
+                return k
+    return -1
