@@ -472,7 +472,7 @@ def rollout_from_states(
 
 
 @njit(cache=True, error_model="numpy")
-def _actor_reach(boxes, ego_radius):
+def actor_reach(boxes, ego_radius):
     """``(N, H)`` the radius pre-filter's distance: ego radius + each actor box's bounding-circle radius."""
     return ego_radius + 0.5 * np.sqrt(boxes[:, :, 2] * boxes[:, :, 2] + boxes[:, :, 3] * boxes[:, :, 3])
 
@@ -481,7 +481,7 @@ def _actor_reach(boxes, ego_radius):
 def pair_overlaps(dx, dy, reach, cos_e, sin_e, half_length, half_width, box):
     """The collision check of one (ego, actor) pair: whether the ego box (heading cos/sin ``cos_e,
     sin_e``) and the actor's ``box (5,)`` overlap, centre offset ``dx, dy`` (actor − ego) — their
-    bounding circles first (``reach``, :func:`_actor_reach`), then the exact separating-axis test."""
+    bounding circles first (``reach``, :func:`actor_reach`), then the exact separating-axis test."""
     if dx * dx + dy * dy > reach * reach:
         return False
     return not obb_apart(dx, dy, cos_e, sin_e, half_length, half_width, np.cos(box[4]), np.sin(box[4]), 0.5 * box[2], 0.5 * box[3])
@@ -504,7 +504,7 @@ def _collision_rows(poses, boxes, half_length, half_width, ego_radius, first, la
     Writes ``first``/``last`` (B, N)."""
     B, H, N = poses.shape[0], poses.shape[1], boxes.shape[0]
     cos_e, sin_e = np.cos(poses[:, :, 2]), np.sin(poses[:, :, 2])
-    reach = _actor_reach(boxes, ego_radius)
+    reach = actor_reach(boxes, ego_radius)
     for t in range(H):
         cx, cy = poses[:, t, 0].mean(), poses[:, t, 1].mean()
         spread = np.sqrt(((poses[:, t, 0] - cx) ** 2 + (poses[:, t, 1] - cy) ** 2).max())
@@ -519,7 +519,7 @@ def _collision_rows(poses, boxes, half_length, half_width, ego_radius, first, la
                     last[b, n] = t
 
 
-def _ego_half_extents(initial_speed: float, ego_length: float, ego_width: float, inflate_ego: bool, config: InflationConfig):
+def ego_half_extents(initial_speed: float, ego_length: float, ego_width: float, inflate_ego: bool, config: InflationConfig):
     """Half-length, half-width and pre-filter radius [m] of the ego box the collision check uses:
     inflated by :func:`ego_inflation` at the rollout's initial speed when ``inflate_ego``."""
     fl, fw = ego_inflation(initial_speed, config) if inflate_ego else (1.0, 1.0)
@@ -551,7 +551,7 @@ def collision_table(
     if B == 0 or N == 0 or H == 0:
         return first, last
     assert actors.horizon >= H, (actors.horizon, H)
-    half_length, half_width, ego_r = _ego_half_extents(float(ego.initial_state[State.SPEED]), ego_length, ego_width, inflate_ego, config)
+    half_length, half_width, ego_r = ego_half_extents(float(ego.initial_state[State.SPEED]), ego_length, ego_width, inflate_ego, config)
     _collision_rows(ego.poses, np.ascontiguousarray(actors.boxes[:, :H]), half_length, half_width, ego_r, first, last)
     return first, last
 
@@ -604,10 +604,10 @@ def rollout_to_collision(
         return roll, np.zeros(roll.batch, bool), none, none.copy()
     assert actors.horizon >= H, (actors.horizon, H)
     speed = float(np.asarray(state, dtype=np.float64).reshape(4)[State.SPEED])
-    half_length, half_width, ego_r = _ego_half_extents(speed, ego_length, ego_width, inflate_ego, config)
+    half_length, half_width, ego_r = ego_half_extents(speed, ego_length, ego_width, inflate_ego, config)
     boxes = np.ascontiguousarray(actors.boxes[:, :H])
     roll, frame, index = _run_rollout(state, paths, v_targets, H, controller_state, controller, allow_brake, path_index, dt, params,
-                                      boxes, _actor_reach(boxes, ego_r), (half_length, half_width), keep)  # fmt: skip
+                                      boxes, actor_reach(boxes, ego_r), (half_length, half_width), keep)  # fmt: skip
     collides = frame >= 0
     return roll, collides, frame, np.where(collides, actors.ids[np.maximum(index, 0)], -1)
 

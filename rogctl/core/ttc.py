@@ -10,15 +10,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
-from rogctl.core.geometry import PREFILTER_SLACK_M
 from rogctl.core.kinematics import DT_S, State
-from rogctl.core.rollout import pair_overlaps
+from rogctl.core.rollout import INFLATION, actor_reach, ego_half_extents, pair_overlaps
 from rogctl.core.sim.actors import ActorArrays
 
 
@@ -65,10 +63,9 @@ def nuplan_ttc(
         return float("inf")
     limit = np.radians(config.junction_angle_deg if in_junction else config.ahead_angle_deg)
     times = np.arange(1, int(round(config.horizon_s / config.step_s)) + 1) * config.step_s  # (T,)
-    length, width = ego_size
+    half_length, half_width, ego_radius = ego_half_extents(v, ego_size[0], ego_size[1], False, INFLATION)  # not inflated
     k = _first_overlap_time(
-        ego_state, 0.5 * length, 0.5 * width, 0.5 * math.hypot(length, width) + PREFILTER_SLACK_M,
-        np.ascontiguousarray(actors.boxes), np.ascontiguousarray(actors.speed), float(limit), times,
+        ego_state, half_length, half_width, ego_radius, np.ascontiguousarray(actors.boxes), np.ascontiguousarray(actors.speed), float(limit), times,
     )  # fmt: skip
     return float(times[k]) if k >= 0 else float("inf")
 
@@ -86,12 +83,16 @@ def _first_overlap_time(ego_state, half_length, half_width, ego_radius, boxes, s
     route's time."""
     x, y, yaw, v = ego_state[0], ego_state[1], ego_state[2], ego_state[3]
     cos_e, sin_e = np.cos(yaw), np.sin(yaw)
-    ahead = np.empty(boxes.shape[0], dtype=np.int64)
+    N = boxes.shape[0]
+    reach = actor_reach(boxes.reshape(N, 1, 5), ego_radius)[:, 0]
+    ahead = np.empty(N, dtype=np.int64)  # the actors ahead, and their velocities [m/s]
+    vx, vy = np.empty(N), np.empty(N)
     n_ahead = 0
-    for n in range(boxes.shape[0]):
+    for n in range(N):
         bearing = abs((np.arctan2(boxes[n, 1] - y, boxes[n, 0] - x) - yaw + np.pi) % (2.0 * np.pi) - np.pi)  # geometry.wrap_angle
         if bearing < limit:
             ahead[n_ahead] = n
+            vx[n_ahead], vy[n_ahead] = speed[n] * np.cos(boxes[n, 4]), speed[n] * np.sin(boxes[n, 4])
             n_ahead += 1
     moved = np.empty(5)
     for k in range(len(times)):
@@ -100,9 +101,7 @@ def _first_overlap_time(ego_state, half_length, half_width, ego_radius, boxes, s
         for i in range(n_ahead):
             n = ahead[i]
             moved[:] = boxes[n]
-            moved[0] = boxes[n, 0] + t * (speed[n] * np.cos(boxes[n, 4]))
-            moved[1] = boxes[n, 1] + t * (speed[n] * np.sin(boxes[n, 4]))
-            reach = ego_radius + 0.5 * np.sqrt(moved[2] * moved[2] + moved[3] * moved[3])
-            if pair_overlaps(moved[0] - ego_x, moved[1] - ego_y, reach, cos_e, sin_e, half_length, half_width, moved):
+            moved[0], moved[1] = boxes[n, 0] + t * vx[i], boxes[n, 1] + t * vy[i]
+            if pair_overlaps(moved[0] - ego_x, moved[1] - ego_y, reach[n], cos_e, sin_e, half_length, half_width, moved):
                 return k
     return -1
