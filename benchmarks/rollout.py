@@ -8,7 +8,11 @@ Reports the batched and looped evaluation times (same inputs, the same results t
 (target ≥ 20×) and the median time of one full RoG replanning step — ``RogExpert.expand``: Local-Shift,
 lane validity, the batched rollout checked against the actors as it goes, and the choice (target ≤ 5 ms).
 The loop makes the same call (``rollout_to_collision``) once per candidate: each candidate stops at its
-first collision either way, so the ratio is what batching alone buys.
+first collision either way, so the ratio is what batching alone buys. Its make-up: ``call_ms``, what
+any call costs whatever its work (one candidate, one frame), which the loop pays once per candidate
+and the batch once, and each side's work besides (``batched_work_ms``, ``loop_work_ms``);
+``batched_work_for_target_ms`` is what the batch's work would have to shrink to for 20× against
+this loop (which shrinks too when the per-frame code gets faster: it runs the same frames).
 
 Two scenes, so that the ratio is not that of one layout: in ``blocked`` (the headline numbers) cars
 stand every 10 m from 45 m behind to 45 m ahead in lanes 0, 1 and 3, so every candidate collides,
@@ -29,13 +33,14 @@ import numpy as np
 
 from rogctl.core.allocator import tune_malloc
 from rogctl.core.expert import RogConfig, RogExpert
-from rogctl.core.expert.rog import evaluate_candidates, evaluate_candidates_loop
+from rogctl.core.expert.rog import Candidates, evaluate_candidates, evaluate_candidates_loop
 from rogctl.core.sim import networks
 from rogctl.core.sim.route import RouteLeg
 from rogctl.core.sim.scenarios import SceneBuilder, Variant
 from rogctl.core.sim.world import SceneMeta
 
 START = 100.0  # route start [m]
+TARGET_RATIO = 20.0  # batched over looped (issue)
 N_ACTORS = 30
 
 
@@ -84,13 +89,19 @@ def measure(scene: str) -> dict:
     for a, b in zip(batch[1:], loop[1:]):
         np.testing.assert_array_equal(a, b)
 
+    # What any call costs, whatever its work: nominal braking alone, one frame (argument checks, the
+    # path table and actor reach, the kernel's dispatch and allocations, the result's assembly).
+    one = Candidates(cands.paths[:1], cands.path_index[:1], cands.v_targets[:1], cands.offsets_m[:1], cands.sides[:1])
+    args_one = (plan.ego, one, 1, *args[3:])
+
     # Interleaved rounds, so a burst of load on the (shared, 2-core) machine hits both sides alike.
-    batched, looped, replanned = [], [], []
+    batched, looped, replanned, fixed = [], [], [], []
     for _ in range(5):
         batched.append(median_ms(lambda: evaluate_candidates(*args), 20))
         looped.append(median_ms(lambda: evaluate_candidates_loop(*args), 2))
         replanned.append(median_ms(lambda: expert.expand(world, plan), 20))
-    batched_ms, loop_ms, replan_ms = (float(np.median(x)) for x in (batched, looped, replanned))
+        fixed.append(median_ms(lambda: evaluate_candidates(*args_one), 20))
+    batched_ms, loop_ms, replan_ms, call_ms = (float(np.median(x)) for x in (batched, looped, replanned, fixed))
     act_ms = median_ms(lambda: (setattr(expert, "_held", None), expert.act(world)), 20)
     replan = expert.expand(world, plan)
     return {
@@ -101,6 +112,13 @@ def measure(scene: str) -> dict:
         "batched_ms": round(batched_ms, 3),
         "loop_ms": round(loop_ms, 3),
         "ratio": round(loop_ms / batched_ms, 1),
+        # The ratio's make-up: the loop pays ``call_ms`` once per candidate, the batch once; the rest is
+        # each side's work (frames, checks, path tables). ``batched_work_for_target_ms``: what the
+        # batch's work would have to shrink to for the 20× target against this loop.
+        "call_ms": round(call_ms, 3),
+        "batched_work_ms": round(batched_ms - call_ms, 3),
+        "loop_work_ms": round(loop_ms - len(cands) * call_ms, 3),
+        "batched_work_for_target_ms": round(loop_ms / TARGET_RATIO - call_ms, 3),
         "replan_step_ms": round(replan_ms, 3),
         "replan_step_min_ms": round(min(replanned), 3),
         "rog_act_ms": round(act_ms, 3),
@@ -114,7 +132,7 @@ def main() -> dict:
     tune_malloc()  # as every rogctl process runs (rogctl/core/allocator.py)
     result = measure("blocked")
     result.update({f"{key}_solvable": value for key, value in measure("solvable").items() if key not in ("candidates", "frames", "actors")})
-    result["targets"] = {"ratio": ">= 20", "replan_step_ms": "<= 5"}
+    result["targets"] = {"ratio": f">= {TARGET_RATIO:g}", "replan_step_ms": "<= 5"}
     return result
 
 
