@@ -626,6 +626,20 @@ def test_local_xy_is_highway_envs_local_coordinates(pick, s, lat, dx, far):
     assert ours == pytest.approx(theirs, rel=0.0, abs=1e-12)
 
 
+@given(pick=st.integers(0, 10**6), s=st.lists(st.floats(-0.2, 1.2), min_size=1, max_size=40), lat=st.floats(-8.0, 8.0))
+@settings(max_examples=300, deadline=None)
+def test_lane_positions_are_highway_envs_positions_to_the_bit(pick, s, lat):
+    """The routes' vectorized sampling gives ``lane.position`` point by point, bit for bit, on every lane
+    type the networks use (so the routes are the ones highway-env's own method would give)."""
+    from rogctl.core.sim.lanes import lane_positions
+
+    lane = LANES[pick % len(LANES)]
+    arc = np.asarray(s) * lane.length
+    theirs = np.array([lane.position(si, lat) for si in arc])
+    np.testing.assert_array_equal(lane_positions(lane, arc, lat), theirs)
+    np.testing.assert_array_equal(lane_positions(lane, arc), np.array([lane.position(si, 0.0) for si in arc]))
+
+
 @given(scene=st.sampled_from(sorted(SCENES)), pick=st.integers(0, 10**6), side=st.integers(0, 10**6), ds=st.floats(-12.0, 12.0),
        dy=st.floats(-2.5, 2.5), connected=st.booleans())
 @settings(max_examples=200, deadline=None)

@@ -43,6 +43,24 @@ def lane_coordinates(lane: AbstractLane, positions: np.ndarray) -> tuple[np.ndar
     return coords[:, 0], coords[:, 1]
 
 
+def lane_positions(lane: AbstractLane, s: np.ndarray, lateral: float = 0.0) -> np.ndarray:
+    """World points ``(N, 2)`` [m] at arc lengths ``s (N,)`` [m] and lateral offset ``lateral`` [m]:
+    ``lane.position(s_k, lateral)`` for every k, with highway-env's operations in its order on arrays
+    (straight, sine and circular lanes), so the same values to the bit; other lane types call the
+    lane's own method point by point. Routes sample their legs every 5 cm with it (~5,000 points a
+    route, ~3 µs each through the scalar method)."""
+    s = np.asarray(s, dtype=np.float64).reshape(-1)
+    if isinstance(lane, SineLane):  # before StraightLane: its subclass
+        lateral = lateral + lane.amplitude * np.sin(lane.pulsation * s + lane.phase)
+        return lane.start + s[:, None] * lane.direction + np.asarray(lateral)[:, None] * lane.direction_lateral
+    if isinstance(lane, StraightLane):
+        return lane.start + s[:, None] * lane.direction + lateral * lane.direction_lateral
+    if isinstance(lane, CircularLane):
+        phi = lane.direction * s / lane.radius + lane.start_phase
+        return lane.center + (lane.radius - lateral * lane.direction) * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    return np.array([lane.position(si, lateral) for si in s], dtype=np.float64).reshape(-1, 2)
+
+
 def local_xy(lane: AbstractLane, x: float, y: float) -> tuple[float, float]:
     """``lane.local_coordinates((x, y))`` — longitudinal and lateral coordinate [m] of one world point —
     on Python floats: the same operations in the same order, for a fraction of the cost of highway-env's

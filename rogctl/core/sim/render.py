@@ -18,6 +18,7 @@ from matplotlib.patches import Polygon, Wedge  # noqa: E402
 from rogctl.core.geometry import box_corners  # noqa: E402
 from rogctl.core.sim.actors import ActorKind  # noqa: E402
 from rogctl.core.sim.fov import FOV, in_fov  # noqa: E402
+from rogctl.core.sim.lanes import lane_positions  # noqa: E402
 from rogctl.core.sim.traffic_lights import Signal  # noqa: E402
 
 KIND_COLOR = {ActorKind.VEHICLE: "#4c72b0", ActorKind.STATIC: "#8c564b", ActorKind.PEDESTRIAN: "#e377c2"}
@@ -41,7 +42,7 @@ def draw_scene(ax, world, ahead_m: float = 90.0, behind_m: float = 25.0, title: 
     for lane in world.road.network.lanes_list():
         s = np.linspace(0.0, lane.length, max(2, int(lane.length / 1.0)))
         for lat, style in ((-lane.width_at(0) / 2, "-"), (lane.width_at(0) / 2, "-")):
-            xy = np.array([lane.position(si, lat) for si in s])
+            xy = lane_positions(lane, s, lat)
             if ((xy >= lo) & (xy <= hi)).all(1).any():
                 ax.plot(xy[:, 0], xy[:, 1], style, color="#b0b0b0", lw=0.8, zorder=1)
     r = world.route.points[:: max(1, len(world.route.points) // 4000)]

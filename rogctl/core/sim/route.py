@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rogctl.core.geometry import arc_length, path_headings, project_on_path
+from rogctl.core.sim.lanes import lane_positions
 
 ROUTE_SPACING_M = 0.1
 
@@ -96,7 +97,7 @@ def build_route(network, legs: list[RouteLeg], junction_lanes: set = frozenset()
         lane = network.get_lane(leg.lane_index)
         n = max(2, int(np.ceil(abs(leg.s_to - leg.s_from) / 0.05)) + 1)
         s = np.linspace(leg.s_from, leg.s_to, n)
-        return np.array([lane.position(si, 0.0) for si in s]), lane
+        return lane_positions(lane, s), lane
 
     for k, leg in enumerate(legs):
         pts, lane = sample_leg(leg)
@@ -105,8 +106,7 @@ def build_route(network, legs: list[RouteLeg], junction_lanes: set = frozenset()
             lane_a = network.get_lane(prev.lane_index)
             gap = np.linspace(prev.s_to, leg.s_from, max(2, int((leg.s_from - prev.s_to) / 0.05)))
             e = cosine_ease((gap - prev.s_to) / max(leg.s_from - prev.s_to, 1e-6))
-            pa = np.array([lane_a.position(si, 0.0) for si in gap])
-            pb = np.array([lane.position(si, 0.0) for si in gap])
+            pa, pb = lane_positions(lane_a, gap), lane_positions(lane, gap)
             blend = (1 - e)[:, None] * pa + e[:, None] * pb
             pieces.append(blend)
             limits.append(np.full(len(blend), lane.speed_limit or default_speed_limit))
