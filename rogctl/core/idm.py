@@ -32,7 +32,7 @@ def idm_speeds(gap_m, v_lead, v, v_desired, s0_m, headway_s, a, sqrt_ab, min_gap
     out = np.empty(len(gap_m))
     for k in range(len(gap_m)):
         gap, lead = gap_m[k], v_lead[k]
-        t, x, vel = 0.0, 0.0 * gap, 0.0 * gap + v
+        t, x, vel = 0.0, 0.0, v
         # Classical RK4 with the speed held at ≥ 0 in every stage: at a gap near 0.1 m IDM asks for
         # ~10⁴ m/s², and an unclamped explicit stage overshoots to a large negative speed whose
         # (v/v_des)^4 term then flips the result positive.

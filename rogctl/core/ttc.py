@@ -94,14 +94,12 @@ def _first_overlap_time(ego_state, half_length, half_width, ego_radius, boxes, s
             ahead[n_ahead] = n
             vx[n_ahead], vy[n_ahead] = speed[n] * np.cos(boxes[n, 4]), speed[n] * np.sin(boxes[n, 4])
             n_ahead += 1
-    moved = np.empty(5)
     for k in range(len(times)):
         t = times[k]
         ego_x, ego_y = x + v * t * cos_e, y + v * t * sin_e
         for i in range(n_ahead):
-            n = ahead[i]
-            moved[:] = boxes[n]
-            moved[0], moved[1] = boxes[n, 0] + t * vx[i], boxes[n, 1] + t * vy[i]
-            if pair_overlaps(moved[0] - ego_x, moved[1] - ego_y, reach[n], cos_e, sin_e, half_length, half_width, moved):
+            n = ahead[i]  # the pair check reads the box's size and heading; its centre moves
+            dx, dy = boxes[n, 0] + t * vx[i] - ego_x, boxes[n, 1] + t * vy[i] - ego_y
+            if pair_overlaps(dx, dy, reach[n], cos_e, sin_e, half_length, half_width, boxes[n]):
                 return k
     return -1

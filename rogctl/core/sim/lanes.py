@@ -52,7 +52,7 @@ def lane_positions(lane: AbstractLane, s: np.ndarray, lateral: float = 0.0) -> n
     s = np.asarray(s, dtype=np.float64).reshape(-1)
     if isinstance(lane, SineLane):  # before StraightLane: its subclass
         lateral = lateral + lane.amplitude * np.sin(lane.pulsation * s + lane.phase)
-        return lane.start + s[:, None] * lane.direction + np.asarray(lateral)[:, None] * lane.direction_lateral
+        return lane.start + s[:, None] * lane.direction + lateral[:, None] * lane.direction_lateral
     if isinstance(lane, StraightLane):
         return lane.start + s[:, None] * lane.direction + lateral * lane.direction_lateral
     if isinstance(lane, CircularLane):
